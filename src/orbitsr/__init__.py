@@ -1,0 +1,31 @@
+"""orbitsr: rediscover the equations of a floating sun gear from measurements.
+
+The notebook API::
+
+    import orbitsr
+    run = orbitsr.open_run("run.h5")
+    kin = orbitsr.Kinematics.from_run(run)
+    kin.table()
+"""
+
+from orbitsr.exceptions import GearboxError, KinematicsError, OrbitsrError, RunFileError
+from orbitsr.describe import describe
+from orbitsr.io import open_run, write_run
+from orbitsr.kinematics import Kinematics
+from orbitsr.run import Gearbox, Run
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Gearbox",
+    "GearboxError",
+    "Kinematics",
+    "KinematicsError",
+    "OrbitsrError",
+    "Run",
+    "RunFileError",
+    "__version__",
+    "describe",
+    "open_run",
+    "write_run",
+]

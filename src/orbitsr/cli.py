@@ -1,0 +1,148 @@
+"""The ``orbitsr`` command line: parse, call the library, render.
+
+Every command is a thin layer over the Python API; any
+:class:`~orbitsr.exceptions.OrbitsrError` becomes one ``Error: ...`` line on
+stderr and exit code 2 (``--debug`` shows the traceback instead).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+import traceback
+from pathlib import Path
+from typing import Any
+
+import click
+from rich.console import Console
+from rich.table import Table
+
+from orbitsr import __version__
+from orbitsr.describe import describe
+from orbitsr.exceptions import OrbitsrError
+from orbitsr.io import open_run, write_text_atomic
+
+__all__ = ["main"]
+
+EXIT_ERROR = 2
+
+
+class _Group(click.Group):
+    """Turns library errors into ``Error: ...`` and exit code 2."""
+
+    def invoke(self, ctx: click.Context) -> Any:
+        try:
+            return super().invoke(ctx)
+        except OrbitsrError as exc:
+            if ctx.find_root().params.get("debug"):
+                traceback.print_exc()
+            click.echo(f"Error: {exc}", err=True)
+            ctx.exit(EXIT_ERROR)
+
+
+def _console() -> Console:
+    return Console(highlight=False, soft_wrap=True)
+
+
+def _write_json(path: Path, payload: dict[str, Any]) -> None:
+    write_text_atomic(path, json.dumps(payload, indent=2, allow_nan=False) + "\n")
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, "-V", "--version", prog_name="orbitsr")
+@click.option("--debug", is_flag=True, help="Show full tracebacks and debug logging.")
+def main(debug: bool) -> None:
+    """Rediscover the equations of a floating sun gear's orbit from measurements.
+
+    orbitsr reads run files (HDF5, see docs/run-format.md): the sun gear's Y/Z
+    displacement, the main-shaft speed, loads and planet-bearing gauges of one
+    planetary stage. Start with
+
+        orbitsr inspect datasets/grc-rated.h5
+
+    to see what a run holds and at which frequencies each kinematic source
+    (carrier, sun, planets, tooth mesh) should appear.
+    """
+    if debug:
+        logging.basicConfig(level=logging.DEBUG, format="%(name)s: %(message)s")
+
+
+@main.command()
+@click.argument("run", type=click.Path(path_type=Path))
+@click.option(
+    "--json",
+    "json_path",
+    type=click.Path(dir_okay=False, writable=True, path_type=Path),
+    help="Also write the summary as JSON (schema orbitsr.inspect/1) to this file.",
+)
+def inspect(run: Path, json_path: Path | None) -> None:
+    """Show what RUN holds: duration, channels, dropouts, speed and kinematics.
+
+    The kinematic table lists, for the run's mean main-shaft speed and the
+    gearbox's tooth counts, the frequency at which each source turns: the
+    carrier (1p), the sun (absolute and relative to the carrier), the planets
+    and the tooth mesh.
+
+    \b
+    Example:
+        orbitsr inspect datasets/grc-rated.h5 --json inspect.json
+    """
+    info = describe(open_run(run))
+    if json_path is not None:
+        _write_json(json_path, info)
+    _render_inspect(info)
+
+
+def _render_inspect(info: dict[str, Any]) -> None:
+    con = _console()
+    gb = info["gearbox"]
+    con.print(f"[bold]{info['run']}[/bold]  ({info['source'] or 'source not stated'})")
+    if info["test_case"]:
+        con.print(f"test case: {info['test_case']}")
+    if info["non_torque_load_kN"] is not None:
+        con.print(f"non-torque load: {info['non_torque_load_kN']:g} kN")
+    con.print(
+        f"{info['n_samples']} samples at {info['sample_rate_hz']:g} Hz = "
+        f"{info['duration_s']:.6g} s; sun probes in the {info['sun_frame']} frame"
+    )
+    con.print(
+        f"gearbox: ring {gb['ring_teeth']}, planet {gb['planet_teeth']}, sun {gb['sun_teeth']}, "
+        f"{gb['n_planets']} planets ({', '.join(gb['planet_names'])}), "
+        f"pressure angle {gb['pressure_angle_deg']:g}°"
+    )
+    sp = info["speed"]
+    kind = "constant" if sp["constant"] else f"{sp['min_rpm']:.4g} to {sp['max_rpm']:.4g} rpm"
+    con.print(f"main-shaft speed: mean {sp['mean_rpm']:.4g} rpm ({kind})")
+
+    channels = Table(title="channels", title_justify="left")
+    for col in ("path", "meaning", "units", "shape", "dropouts"):
+        channels.add_column(col, justify="right" if col == "dropouts" else "left")
+    for ch in info["channels"]:
+        channels.add_row(
+            ch["path"], ch["meaning"], ch["units"], "×".join(map(str, ch["shape"])) or "scalar",
+            str(ch["dropouts"]),
+        )
+    con.print(channels)
+
+    kin = Table(title="kinematic frequencies at the mean speed", title_justify="left")
+    kin.add_column("source")
+    kin.add_column("Hz", justify="right")
+    labels = {
+        "carrier_hz": "carrier / main shaft, 1p",
+        "carrier_2p_hz": "main shaft, 2p",
+        "sun_hz": "sun shaft, absolute",
+        "sun_2p_hz": "sun shaft, 2p",
+        "sun_rel_carrier_hz": "sun relative to the carrier",
+        "planet_rel_carrier_hz": "planet spin relative to the carrier",
+        "planet_hz": "planet spin, absolute",
+        "planet_paper_hz": "planet, the paper's ω_P + ω_C",
+        "mesh_hz": "tooth mesh",
+    }
+    for key, label in labels.items():
+        kin.add_row(label, f"{info['kinematics'][key]:.4f}")
+    con.print(kin)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
