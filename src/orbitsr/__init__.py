@@ -8,8 +8,8 @@ The notebook API::
     kin.table()
 """
 
-from orbitsr.exceptions import GearboxError, KinematicsError, OrbitsrError, RunFileError
 from orbitsr.describe import describe
+from orbitsr.exceptions import GearboxError, KinematicsError, OrbitsrError, RunFileError
 from orbitsr.io import open_run, write_run
 from orbitsr.kinematics import Kinematics
 from orbitsr.run import Gearbox, Run

@@ -116,11 +116,17 @@ def _render_inspect(info: dict[str, Any]) -> None:
     con.print(f"main-shaft speed: mean {sp['mean_rpm']:.4g} rpm ({kind})")
 
     channels = Table(title="channels", title_justify="left")
-    for col in ("path", "meaning", "units", "shape", "dropouts"):
-        channels.add_column(col, justify="right" if col == "dropouts" else "left")
+    channels.add_column("path", no_wrap=True)
+    channels.add_column("meaning", ratio=1)
+    channels.add_column("units", no_wrap=True)
+    channels.add_column("shape", no_wrap=True)
+    channels.add_column("dropouts", justify="right", no_wrap=True)
     for ch in info["channels"]:
         channels.add_row(
-            ch["path"], ch["meaning"], ch["units"], "×".join(map(str, ch["shape"])) or "scalar",
+            ch["path"],
+            ch["meaning"],
+            ch["units"],
+            "×".join(map(str, ch["shape"])) or "scalar",
             str(ch["dropouts"]),
         )
     con.print(channels)

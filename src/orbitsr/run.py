@@ -120,7 +120,8 @@ class Gearbox:
         alpha = float(self.pressure_angle_deg)
         if not (0.0 < alpha < 90.0):
             raise GearboxError(
-                f"pressure_angle_deg must be between 0 and 90 degrees, got {self.pressure_angle_deg!r}"
+                "pressure_angle_deg must be between 0 and 90 degrees, "
+                f"got {self.pressure_angle_deg!r}"
             )
         object.__setattr__(self, "pressure_angle_deg", alpha)
         n = self.n_planets

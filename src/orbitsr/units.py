@@ -40,7 +40,8 @@ class Quantity:
         listed = ", ".join(f"'{u}'" for u in self.factors)
         return (
             f"has units '{unit}': a {self.name} must be in one of {listed}."
-            + did_you_mean(unit, self.factors)
+            # "µm" is the usual spelling of the contract's ASCII "um"
+            + did_you_mean(unit.replace("µ", "u").replace("μ", "u"), self.factors)
         )
 
 
@@ -56,9 +57,7 @@ QUANTITIES: dict[str, Quantity] = {
     ),
     "time": Quantity("time", "s", "s", {"s": 1.0}),
     "moment": Quantity("moment", "N·m", "N·m", dict(_NM)),
-    "bearing_load": Quantity(
-        "bearing load", "N", "N", {"N": 1.0, "kN": 1e3, "microstrain": None}
-    ),
+    "bearing_load": Quantity("bearing load", "N", "N", {"N": 1.0, "kN": 1e3, "microstrain": None}),
 }
 
 

@@ -47,7 +47,7 @@ class _Reader:
     # -- attribute helpers -------------------------------------------------
     def attr(self, obj: Any, key: str, where: str) -> Any:
         try:
-            value = obj.attrs[key] if key in obj.attrs else _MISSING
+            value = obj.attrs.get(key, _MISSING)
         except (OSError, RuntimeError, TypeError) as exc:
             raise self.fail(where, f"attribute '{key}' cannot be read ({exc})") from exc
         if isinstance(value, np.ndarray) and value.shape == (1,):

@@ -1,0 +1,120 @@
+"""The command line: help, version, inspect, and errors as one line with exit 2."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from click.testing import CliRunner
+
+import orbitsr
+from orbitsr.cli import main
+from orbitsr.io import write_run
+from tests.conftest import known_run
+
+
+@pytest.fixture
+def cli():
+    return CliRunner()
+
+
+@pytest.fixture
+def run_file(tmp_path):
+    return write_run(known_run(seconds=30.0), tmp_path / "rated.h5")
+
+
+def test_help_teaches_where_to_start(cli):
+    result = cli.invoke(main, ["--help"])
+    assert result.exit_code == 0
+    assert "orbitsr inspect" in result.output
+    assert "inspect" in result.output
+
+
+def test_version(cli):
+    result = cli.invoke(main, ["--version"])
+    assert result.exit_code == 0
+    assert orbitsr.__version__ in result.output
+
+
+def test_inspect_prints_channels_and_kinematics(cli, run_file):
+    result = cli.invoke(main, ["inspect", str(run_file)])
+    assert result.exit_code == 0, result.output
+    out = result.output
+    assert "3000 samples at 100 Hz" in out
+    assert "/planet_bearing/tangential" in out
+    assert "36.4650" in out  # mesh at 22.1 rpm
+    assert "0.3683" in out  # carrier
+    assert "rated torque" in out
+
+
+def test_inspect_json_contract(cli, run_file, tmp_path):
+    out = tmp_path / "out" / "inspect.json"
+    result = cli.invoke(main, ["inspect", str(run_file), "--json", str(out)])
+    assert result.exit_code == 0, result.output
+    doc = json.loads(out.read_text())
+    assert doc["schema"] == "orbitsr.inspect/1"
+    assert doc["sample_rate_hz"] == 100.0
+    assert doc["n_samples"] == 3000
+    kin = doc["kinematics"]
+    assert kin["carrier_hz"] == pytest.approx(0.36833, abs=1e-5)
+    assert kin["sun_hz"] == pytest.approx(2.1048, abs=1e-4)
+    assert kin["sun_rel_carrier_hz"] == pytest.approx(1.7365, abs=1e-4)
+    assert kin["planet_rel_carrier_hz"] == pytest.approx(0.9350, abs=1e-4)
+    assert kin["mesh_hz"] == pytest.approx(36.465, abs=1e-6)
+    assert doc["speed"]["mean_rpm"] == pytest.approx(22.1)
+    dropouts = {c["path"]: c["dropouts"] for c in doc["channels"]}
+    assert dropouts["/sun/y"] == 0
+
+
+def test_inspect_reports_dropouts(cli, tmp_path):
+    base = known_run(seconds=10.0)
+    y = base.sun_y.copy()
+    y[10:15] = float("nan")
+    path = write_run(base.with_data(data={"/sun/y": y}), tmp_path / "gappy.h5")
+    out = tmp_path / "i.json"
+    result = cli.invoke(main, ["inspect", str(path), "--json", str(out)])
+    assert result.exit_code == 0
+    dropouts = {c["path"]: c["dropouts"] for c in json.loads(out.read_text())["channels"]}
+    assert dropouts["/sun/y"] == 5
+
+
+def test_library_error_is_one_line_and_exit_2(cli, tmp_path):
+    bad = tmp_path / "bad.h5"
+    bad.write_text("not hdf5")
+    result = cli.invoke(main, ["inspect", str(bad)])
+    assert result.exit_code == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1
+    assert lines[0].startswith(f"Error: {bad}: is not an HDF5 file")
+    assert "Traceback" not in result.output
+    assert result.stdout == ""
+
+
+def test_missing_file_is_an_error_not_a_traceback(cli, tmp_path):
+    result = cli.invoke(main, ["inspect", str(tmp_path / "none.h5")])
+    assert result.exit_code == 2
+    assert result.stderr.startswith("Error: ")
+    assert "does not exist" in result.stderr
+
+
+def test_failed_inspect_writes_no_json(cli, tmp_path):
+    bad = tmp_path / "bad.h5"
+    bad.write_text("x")
+    out = tmp_path / "i.json"
+    result = cli.invoke(main, ["inspect", str(bad), "--json", str(out)])
+    assert result.exit_code == 2
+    assert not out.exists()
+
+
+def test_debug_shows_the_traceback(cli, tmp_path):
+    bad = tmp_path / "bad.h5"
+    bad.write_text("x")
+    result = cli.invoke(main, ["--debug", "inspect", str(bad)])
+    assert result.exit_code == 2
+    assert "Traceback" in result.stderr
+    assert "Error: " in result.stderr
+
+
+def test_usage_errors_exit_2(cli):
+    assert cli.invoke(main, ["inspect"]).exit_code == 2
+    assert cli.invoke(main, ["inspekt"]).exit_code == 2
