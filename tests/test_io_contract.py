@@ -651,3 +651,23 @@ def test_truth_group_is_stored_and_ignored_by_the_reader(tmp_path):
     path = write_run(known_run(seconds=2.0), tmp_path / "run.h5", truth={"E_C": 6e-5})
     assert read_truth(path) == {"E_C": 6e-5}
     assert open_run(path).n_samples == 200
+
+
+def test_time_must_be_in_seconds(raw_run_file):
+    def mutate(f):
+        f["time"] = np.arange(200) * 10.0
+        f["time"].attrs["units"] = "ms"
+
+    refused(raw_run_file(mutate), "/time", "'ms'")
+
+
+def test_sun_speed_units_are_checked_too(raw_run_file):
+    def mutate(f):
+        f["speed/sun"] = np.full(200, 126.0)
+        f["speed/sun"].attrs["units"] = "rev/min"
+
+    refused(raw_run_file(mutate), "/speed/sun", "'rev/min'")
+
+
+def test_text_attributes_must_be_strings(raw_run_file):
+    refused(raw_run_file(lambda f: f.attrs.__setitem__("test_case", 7)), "test_case", "string")

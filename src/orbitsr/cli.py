@@ -142,7 +142,6 @@ def _render_inspect(info: dict[str, Any]) -> None:
         "sun_rel_carrier_hz": "sun relative to the carrier",
         "planet_rel_carrier_hz": "planet spin relative to the carrier",
         "planet_hz": "planet spin, absolute",
-        "planet_paper_hz": "planet, the paper's ω_P + ω_C",
         "mesh_hz": "tooth mesh",
     }
     for key, label in labels.items():

@@ -65,7 +65,7 @@ def source_ratios(gearbox: Gearbox) -> dict[str, Source]:
     -------
     dict of str to Source
         ``carrier``, ``sun``, ``sun_rel_carrier``, ``planet_rel_carrier``,
-        ``planet``, ``planet_paper`` and ``mesh``.
+        ``planet`` and ``mesh``.
     """
     r, p, s = gearbox.ring_teeth, gearbox.planet_teeth, gearbox.sun_teeth
     spin = -r / p  # planet spin in the carrier frame: opposite to the carrier
@@ -75,12 +75,6 @@ def source_ratios(gearbox: Gearbox) -> dict[str, Source]:
         Source("sun_rel_carrier", "theta_SC", r / s, "sun shaft relative to the carrier"),
         Source("planet_rel_carrier", "theta_PC", spin, "planet spin relative to the carrier"),
         Source("planet", "theta_P", 1.0 + spin, "planet spin, absolute"),
-        Source(
-            "planet_paper",
-            "theta_PP",
-            abs(spin) + 1.0,
-            "the paper's (omega_P + omega_C), omega_P the planet spin speed in the carrier",
-        ),
         Source("mesh", "theta_mesh", float(r), "tooth mesh (ring teeth per carrier turn)"),
     ]
     return {src.name: src for src in items}
@@ -218,7 +212,6 @@ class Kinematics:
             "sun_rel_carrier_hz": f("sun_rel_carrier"),
             "planet_rel_carrier_hz": f("planet_rel_carrier"),
             "planet_hz": f("planet"),
-            "planet_paper_hz": f("planet_paper"),
             "mesh_hz": f("mesh"),
         }
 
