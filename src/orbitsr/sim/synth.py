@@ -1,0 +1,58 @@
+"""Write a simulated case to a run file, with its truth inside and beside it."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+from orbitsr.exceptions import OrbitsrError
+from orbitsr.io import write_run, write_text_atomic
+from orbitsr.sim.cases import load_case
+from orbitsr.sim.model import Simulation, simulate
+
+__all__ = ["synth", "truth_path"]
+
+
+def truth_path(run_path: str | os.PathLike[str]) -> Path:
+    """Where the truth JSON of ``run_path`` goes: ``run.h5`` -> ``run.truth.json``."""
+    p = Path(run_path)
+    return p.with_name(p.stem + ".truth.json")
+
+
+def synth(
+    case: str,
+    path: str | os.PathLike[str],
+    *,
+    seconds: float | None = None,
+    seed: int | None = None,
+    probe_noise_um: float | None = None,
+    overwrite: bool = False,
+    case_file: str | os.PathLike[str] | None = None,
+) -> Simulation:
+    """Simulate built-in (or ``case_file``) case ``case`` and write it to ``path``.
+
+    The ground truth goes into the run file's ``/truth`` group and into
+    ``<name>.truth.json`` beside it. Both files are written atomically.
+
+    Raises
+    ------
+    OrbitsrError
+        If ``path`` exists and ``overwrite`` is false, or the case is unknown.
+    """
+    target = Path(path)
+    if target.exists() and not overwrite:
+        raise OrbitsrError(f"{target} exists; pass --force to overwrite it")
+    if seconds is not None and seconds <= 0:
+        raise OrbitsrError(f"--seconds must be > 0, got {seconds}")
+    if probe_noise_um is not None and probe_noise_um < 0:
+        raise OrbitsrError(f"--noise must be >= 0, got {probe_noise_um}")
+    result = simulate(
+        load_case(case, case_file), seconds=seconds, seed=seed, probe_noise_um=probe_noise_um
+    )
+    result.run.name = str(target)
+    write_run(result.run, target, truth=result.truth)
+    write_text_atomic(
+        truth_path(target), json.dumps(result.truth, indent=2, sort_keys=True) + "\n"
+    )
+    return result
