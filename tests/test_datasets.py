@@ -1,39 +1,51 @@
-"""The bundled examples load, and regenerate to the same content."""
+"""The bundled examples regenerate to the same content with the commands listed."""
 
 from __future__ import annotations
 
-import importlib.util
+import json
+import re
+import shlex
 from pathlib import Path
 
 import numpy as np
 import pytest
+from click.testing import CliRunner
 
-from orbitsr import Kinematics, open_run
+from orbitsr import open_run
+from orbitsr.cli import main
+from orbitsr.io import read_truth
 
 DATASETS = Path(__file__).resolve().parents[1] / "datasets"
 
 
-def _maker():
-    spec = importlib.util.spec_from_file_location("make_examples", DATASETS / "make_examples.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def commands() -> list[list[str]]:
+    text = (DATASETS / "README.md").read_text()
+    return [shlex.split(m) for m in re.findall(r"`(orbitsr synth [^`]+)`", text)]
 
 
-def test_example_regenerates_identically():
-    committed = open_run(DATASETS / "grc-rated.h5")
-    fresh = _maker().grc_rated()
-    assert committed.gearbox == fresh.gearbox
-    for path, values in fresh.data.items():
-        np.testing.assert_array_equal(committed[path], values)
+def test_every_run_file_has_a_command():
+    outputs = {Path(cmd[cmd.index("-o") + 1]).name for cmd in commands()}
+    on_disk = {p.name for p in DATASETS.glob("*.h5")}
+    assert on_disk and outputs == on_disk
 
 
-def test_example_is_the_grc_at_rated_speed():
-    run = open_run(DATASETS / "grc-rated.h5")
-    kin = Kinematics.from_run(run)
-    assert kin.carrier_rpm == pytest.approx(22.1, rel=1e-12)
-    assert run.duration_s == 60.0
-    assert run["/planet_bearing/tangential"].shape == (6000, 3, 2, 6)
+@pytest.mark.parametrize("cmd", commands(), ids=lambda c: c[2])
+def test_regenerating_gives_the_same_content(cmd, tmp_path):
+    committed = DATASETS / Path(cmd[cmd.index("-o") + 1]).name
+    cmd = list(cmd)
+    cmd[cmd.index("-o") + 1] = str(tmp_path / committed.name)
+    result = CliRunner().invoke(main, cmd[1:])
+    assert result.exit_code == 0, result.output
+    old, new = open_run(committed), open_run(tmp_path / committed.name)
+    assert old.gearbox == new.gearbox
+    assert set(old.data) == set(new.data)
+    for path in old.data:
+        np.testing.assert_array_equal(old[path], new[path])
+    for attr in ("sample_rate_hz", "source", "test_case", "non_torque_load_kN"):
+        assert getattr(old, attr) == getattr(new, attr)
+    assert read_truth(committed) == read_truth(tmp_path / committed.name)
+    beside = committed.with_name(committed.stem + ".truth.json")
+    assert json.loads(beside.read_text()) == read_truth(committed)
 
 
 def test_datasets_folder_stays_small():
