@@ -1,0 +1,365 @@
+"""``orbitsr.discover(run)``: the sun-orbit equations of a run, checked and explained.
+
+This is the library call behind ``orbitsr discover``. It validates the run,
+builds the candidate terms, hands them to a search backend, and turns what
+the backend found into a Pareto front, a selected equation with R², term
+ablation, standard errors and the check against the paper's Eqs. 4–5.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from orbitsr.exceptions import OrbitsrError
+from orbitsr.io import write_text_atomic
+from orbitsr.kinematics import Kinematics
+from orbitsr.library.base import RegressorLibrary, Term
+from orbitsr.library.kinematic import PAPER_COMPONENTS, KinematicLibrary, component_label
+from orbitsr.pareto import ParetoFront, expression
+from orbitsr.run import Run
+from orbitsr.search import get_engine
+from orbitsr.search.base import SearchBackend, SearchProblem
+from orbitsr.search.linear import Data, Fit
+from orbitsr.verify.analytic import AnalyticCheck, check_analytic
+from orbitsr.verify.metrics import (
+    Goodness,
+    TermStats,
+    ablation,
+    buildup,
+    goodness,
+    term_stats,
+    total_sum_of_squares,
+)
+
+__all__ = ["DISCOVER_SCHEMA", "Discovery", "discover", "nearest_source"]
+
+logger = logging.getLogger(__name__)
+
+DISCOVER_SCHEMA = "orbitsr.discover/1"
+# Two lines are separable when the run holds this many beats of their difference.
+RESOLUTION_CYCLES = 1.5
+MIN_RPM = 0.1
+
+
+class DiscoverError(OrbitsrError):
+    """A run that discovery cannot work on (too short, not turning, no data)."""
+
+
+@dataclass
+class Discovery:
+    """What :func:`discover` found.
+
+    Attributes
+    ----------
+    run_name, engine : str
+    seconds : float
+        Wall time of the discovery.
+    kinematics : Kinematics
+    front : ParetoFront
+    selected : Fit
+        The model the engine judged present.
+    goodness : Goodness
+        R² jointly and per channel.
+    stats : list of TermStats
+        Phasors and standard errors of the selected terms.
+    r2_drop : list of float
+        Ablation: joint-R² drop when each selected term is left out.
+    buildup_order, buildup_r2 : list
+        Terms in order of importance and the R² as each is added (Fig. 9).
+    analytic : AnalyticCheck
+    noise_var : float
+        Residual E|n|² per sample, m² (σ per channel = sqrt(noise_var / 2)).
+    notes : list of str
+    """
+
+    run_name: str
+    engine: str
+    seconds: float
+    kinematics: Kinematics
+    front: ParetoFront
+    selected: Fit
+    goodness: Goodness
+    stats: list[TermStats]
+    r2_drop: list[float]
+    buildup_order: list[int]
+    buildup_r2: list[float]
+    analytic: AnalyticCheck
+    noise_var: float
+    n_samples_used: int
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def equations_(self) -> pd.DataFrame:
+        """The Pareto front, shaped like PySR's ``equations_``."""
+        return self.front.to_frame()
+
+    @property
+    def terms_(self) -> pd.DataFrame:
+        """The selected terms, one row each (the JSON ``terms``)."""
+        return pd.DataFrame(self._terms())
+
+    @property
+    def equation(self) -> tuple[str, str]:
+        """The selected z and y expressions."""
+        return expression(self.selected)
+
+    def _terms(self) -> list[dict[str, Any]]:
+        kin = self.kinematics
+        out = []
+        for k, term in enumerate(self.selected.terms):
+            s = self.stats[k]
+            row: dict[str, Any] = {
+                "component": term.component,
+                "term": term.name,
+                "frequency_hz": term.frequency_hz(kin),
+                "order": term.frequency_hz(kin) / abs(kin.carrier_hz),
+                "amplitude_m": abs(s.forward),
+                "phase_rad": float(np.angle(s.forward)),
+                "amplitude_se_m": s.forward_se,
+                "phase_se_rad": s.phase_se,
+                "backward_amplitude_m": abs(s.backward),
+                "backward_phase_rad": float(np.angle(s.backward)),
+                "r2_drop": self.r2_drop[k],
+            }
+            if term.component == "unexplained":
+                row["nearest"] = nearest_source(kin, term.frequency_hz(kin))
+                row["locked_to"] = "time" if term.fixed_hz is not None else "shaft"
+            out.append(row)
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``orbitsr.discover/1`` JSON document as Python objects."""
+        kin = self.kinematics
+        summary = kin.summary()
+        a = self.analytic
+        best = self.front.best()
+        return {
+            "schema": DISCOVER_SCHEMA,
+            "run": self.run_name,
+            "engine": self.engine,
+            "seconds": self.seconds,
+            "n_samples_used": self.n_samples_used,
+            "kinematics": {
+                k: summary[k]
+                for k in (
+                    "carrier_hz",
+                    "sun_hz",
+                    "sun_rel_carrier_hz",
+                    "planet_rel_carrier_hz",
+                    "mesh_hz",
+                )
+            },
+            "r2": self.goodness.r2,
+            "r2_z": self.goodness.r2_z,
+            "r2_y": self.goodness.r2_y,
+            "noise_m": math.sqrt(self.noise_var / 2),
+            "equation": {"z": self.equation[0], "y": self.equation[1]},
+            "terms": self._terms(),
+            "buildup": [
+                {"component": self.selected.terms[k].component, "r2": r2}
+                for k, r2 in zip(self.buildup_order, self.buildup_r2, strict=True)
+            ],
+            "pareto": [
+                {
+                    "complexity": e.complexity,
+                    "loss": e.loss,
+                    "score": e.score,
+                    "r2": e.r2,
+                    "expression": " ; ".join(
+                        f"{c} = {x}" for c, x in zip("zy", expression(e.model), strict=True)
+                    ),
+                    "components": e.components,
+                }
+                for e in self.front
+            ],
+            "selection": {
+                "rule": "significance",
+                "pysr_best": {"complexity": best.complexity, "components": best.components},
+            },
+            "analytic": {
+                "parameters": a.parameters,
+                "standard_errors": a.standard_errors,
+                "whirl": a.whirl,
+                "r2": a.r2,
+                "matched": a.matched,
+                "missing": a.missing,
+                "extra": a.extra,
+                "sympy_equal": a.sympy_equal,
+                "simplest_above_0_97": a.simplest_above_0_97,
+                "members": a.members,
+            },
+            "notes": self.notes,
+        }
+
+    def to_json(self, path: str | Path | None = None) -> str:
+        """The JSON document; written atomically to ``path`` if given."""
+        text = json.dumps(_finite(self.to_dict()), indent=2, allow_nan=False) + "\n"
+        if path is not None:
+            write_text_atomic(path, text)
+        return text
+
+
+def _finite(obj: Any) -> Any:
+    """Replace non-finite floats (JSON has none) by None."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def nearest_source(kin: Kinematics, frequency_hz: float, max_harmonic: int = 8) -> dict[str, Any]:
+    """The kinematic line (source × harmonic) closest to ``frequency_hz``."""
+    best: dict[str, Any] = {}
+    for name in kin.sources:
+        for h in range(1, max_harmonic + 1):
+            f = kin.frequency_hz(name, h)
+            if not best or abs(f - frequency_hz) < abs(best["frequency_hz"] - frequency_hz):
+                best = {
+                    "component": component_label(name, h),
+                    "source": name,
+                    "harmonic": h,
+                    "frequency_hz": f,
+                }
+    best["difference_hz"] = frequency_hz - best["frequency_hz"]
+    return best
+
+
+def _data(run: Run, kin: Kinematics) -> Data:
+    valid = np.isfinite(run.sun_y) & np.isfinite(run.sun_z)
+    if not valid.any():
+        raise DiscoverError(
+            f"{run.name}: /sun/y and /sun/z have no sample where both are valid "
+            "(all NaN): there is no orbit to fit"
+        )
+    if valid.sum() < 16:
+        raise DiscoverError(
+            f"{run.name}: only {int(valid.sum())} samples have both sun channels: "
+            "too few to fit an orbit"
+        )
+    w = run.sun_z[valid] + 1j * run.sun_y[valid]
+    return Data(w=w, theta_c=kin.carrier_angle[valid], t=run.time[valid])
+
+
+def _candidates(
+    terms: list[Term], kin: Kinematics, duration: float, notes: list[str]
+) -> list[Term]:
+    """Drop terms above Nyquist or unresolvable; refuse if the paper's sources clash."""
+    nyquist = kin.sample_rate_hz / 2
+    kept: list[Term] = []
+    for term in terms:
+        f = term.frequency_hz(kin)
+        if f >= nyquist:
+            notes.append(
+                f"{term.component} ({f:.3f} Hz) is above Nyquist ({nyquist:g} Hz): left out"
+            )
+            continue
+        clash = next(
+            (k for k in kept if abs(k.frequency_hz(kin) - f) * duration < RESOLUTION_CYCLES), None
+        )
+        if f * duration < RESOLUTION_CYCLES:
+            clash_name = "the constant offset"
+        elif clash is not None:
+            clash_name = clash.component
+        else:
+            kept.append(term)
+            continue
+        other_f = 0.0 if clash is None else clash.frequency_hz(kin)
+        need = RESOLUTION_CYCLES / max(abs(f - other_f), 1e-12)
+        if term.component in PAPER_COMPONENTS and (
+            clash is None or clash.component in PAPER_COMPONENTS
+        ):
+            raise DiscoverError(
+                f"the run is too short to separate {term.component} ({f:.4g} Hz) from "
+                f"{clash_name} ({other_f:.4g} Hz): it lasts {duration:.4g} s, they need at "
+                f"least {need:.4g} s"
+            )
+        notes.append(
+            f"{term.component} ({f:.4g} Hz) left out: within the resolution of "
+            f"{clash_name}; a run of {need:.4g} s would separate them"
+        )
+    return kept
+
+
+def discover(
+    run: Run,
+    *,
+    engine: str | SearchBackend = "embedded",
+    max_terms: int = 10,
+    seed: int = 0,
+    library: RegressorLibrary | None = None,
+) -> Discovery:
+    """Discover the sun-orbit equation of ``run``.
+
+    Parameters
+    ----------
+    run : Run
+        From :func:`orbitsr.open_run` or the simulator.
+    engine : str or SearchBackend
+        A registered backend name (``"embedded"``, the default) or an instance.
+    max_terms : int
+        Largest number of terms (besides the constant offset) on the front.
+    seed : int
+        Passed to stochastic backends; the embedded engine is deterministic.
+    library : RegressorLibrary, optional
+        Candidate terms; default :class:`~orbitsr.library.KinematicLibrary`.
+
+    Returns
+    -------
+    Discovery
+    """
+    start = time.perf_counter()
+    if isinstance(max_terms, bool) or not isinstance(max_terms, int) or max_terms < 1:
+        raise DiscoverError(f"max_terms must be a whole number >= 1, got {max_terms!r}")
+    backend = engine if isinstance(engine, SearchBackend) else get_engine(engine)()
+    kin = Kinematics.from_run(run)
+    if abs(kin.carrier_rpm) < MIN_RPM:
+        raise DiscoverError(
+            f"{run.name}: the main shaft turns at {kin.carrier_rpm:.3g} rpm on average: "
+            f"discovery needs the shaft turning (at least {MIN_RPM} rpm)"
+        )
+    notes: list[str] = []
+    data = _data(run, kin)
+    dropped = run.n_samples - data.n
+    if dropped:
+        notes.append(f"{dropped} samples with a sun-channel dropout were left out of the fit")
+    lib = KinematicLibrary() if library is None else library
+    terms = _candidates(lib.terms(kin), kin, run.duration_s, notes)
+    problem = SearchProblem(data=data, kin=kin, terms=tuple(terms), max_terms=max_terms, seed=seed)
+    outcome = backend.search(problem)
+    notes.extend(outcome.notes)
+    tss = total_sum_of_squares(data)
+    front = ParetoFront(outcome.models, kin, tss)
+    selected = outcome.selected
+    stats = term_stats(selected, outcome.noise_var)
+    drops = ablation(data, selected)
+    order = sorted(range(len(selected.terms)), key=lambda k: -drops[k])
+    analytic = check_analytic(selected, kin, data, front, stats)
+    return Discovery(
+        run_name=run.name,
+        engine=backend.name,
+        seconds=time.perf_counter() - start,
+        kinematics=kin,
+        front=front,
+        selected=selected,
+        goodness=goodness(data, selected),
+        stats=stats,
+        r2_drop=drops,
+        buildup_order=order,
+        buildup_r2=buildup(data, selected, order),
+        analytic=analytic,
+        noise_var=outcome.noise_var,
+        n_samples_used=data.n,
+        notes=notes,
+    )

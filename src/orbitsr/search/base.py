@@ -1,0 +1,81 @@
+"""What every search backend takes and returns.
+
+A backend receives a :class:`SearchProblem` (the sun's complex displacement at
+the valid samples, the kinematic angles, the candidate terms, a budget and a
+seed) and returns a :class:`SearchOutcome`: the models it found, as fits of
+terms, from which the shared code builds the Pareto front, selects, checks
+against the paper's equations and reports. Complexity is PySR's node count for
+every backend (see :attr:`orbitsr.library.base.Term.nodes`).
+"""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass, field
+
+from orbitsr.kinematics import Kinematics
+from orbitsr.library.base import Term
+from orbitsr.search.linear import Data, Fit
+
+__all__ = ["Availability", "SearchBackend", "SearchOutcome", "SearchProblem"]
+
+
+@dataclass(frozen=True)
+class SearchProblem:
+    """The inputs every backend gets."""
+
+    data: Data
+    kin: Kinematics
+    terms: tuple[Term, ...]
+    max_terms: int = 10
+    seed: int = 0
+    time_budget_s: float | None = None
+
+
+@dataclass
+class SearchOutcome:
+    """The models a backend found and the one it selects.
+
+    Attributes
+    ----------
+    models : list of Fit
+        Candidate models (any number, any order); the Pareto front is built
+        from them.
+    selected : Fit
+        The model the backend decided on: the terms it judges present.
+    noise_var : float
+        Estimated E|n|² of the residual per sample (complex), m².
+    notes : list of str
+        What the backend wants the user to know (dropped candidates, ...).
+    """
+
+    models: list[Fit]
+    selected: Fit
+    noise_var: float
+    notes: list[str] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class Availability:
+    """Whether a backend can run here, and if not, why and how to fix it."""
+
+    usable: bool
+    reason: str = ""
+    fix: str = ""
+
+
+class SearchBackend(abc.ABC):
+    """A symbolic-regression engine behind the common interface."""
+
+    name: str = ""
+    description: str = ""
+    deterministic: bool = True
+
+    @classmethod
+    def availability(cls) -> Availability:
+        """Whether this backend can run on this machine (fast, never downloads)."""
+        return Availability(True)
+
+    @abc.abstractmethod
+    def search(self, problem: SearchProblem) -> SearchOutcome:
+        """Find models of ``problem``'s data."""

@@ -1,0 +1,261 @@
+"""Check a model against the paper's analytic sun-orbit equations.
+
+Eqs. 4–5 (LaCava et al.) model the orbit as three forward circles:
+
+    Sun_Z = E_C cos α cos(ω_C t + θ_C) + E_M cos(2ω_C t + θ_M) + E_S cos(2ω_S t + θ_S)
+    Sun_Y = E_C cos α sin(ω_C t + θ_C) + E_M sin(2ω_C t + θ_M) + E_S sin(2ω_S t + θ_S)
+
+Eqs. 1–2 use the mirrored pairing (Z with sine, Y with cosine), a backward
+circle. Both are one whirl term each of orbitsr's complex model, so each
+paper term is instantiated in the handedness its fitted term has (its larger
+whirl direction); the other direction, and every term the paper does not
+have, are listed as extra. A sympy check then confirms that the model equals
+the instantiated equations plus the extras, term by term.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from orbitsr.kinematics import Kinematics
+from orbitsr.library.kinematic import make_term
+from orbitsr.pareto import PAPER_R2, ParetoFront, sympy_channels
+from orbitsr.search.linear import Data, Fit, design
+from orbitsr.verify.metrics import TermStats, total_sum_of_squares
+
+__all__ = ["PAPER_TERMS", "AnalyticCheck", "check_analytic", "paper_parameters"]
+
+# component -> (amplitude name, phase name, source, harmonic, carries cos α)
+PAPER_TERMS: dict[str, tuple[str, str, str, int, bool]] = {
+    "carrier_1p": ("E_C", "theta_C", "carrier", 1, True),
+    "main_shaft_2p": ("E_M", "theta_M", "carrier", 2, False),
+    "sun_2p": ("E_S", "theta_S", "sun", 2, False),
+}
+
+
+@dataclass
+class AnalyticCheck:
+    """How a model relates to Eqs. 4–5 (and 1–2)."""
+
+    parameters: dict[str, float | None]
+    standard_errors: dict[str, float | None]
+    whirl: dict[str, str]
+    r2: float
+    matched: list[str]
+    missing: list[str]
+    extra: list[str]
+    sympy_equal: bool
+    simplest_above_0_97: dict[str, Any] | None
+    members: list[dict[str, Any]] = field(default_factory=list)
+
+
+def _major(fwd: complex, bwd: complex) -> str:
+    return "forward" if abs(fwd) >= abs(bwd) else "backward"
+
+
+def paper_parameters(
+    model: Fit, kin: Kinematics, stats: list[TermStats] | None = None
+) -> tuple[dict[str, float | None], dict[str, float | None], dict[str, str]]:
+    """E's and θ's of the paper's terms present in ``model`` (and ε_P, β_P).
+
+    A forward term gives Eq. 4–5's constants (z = E cos(ωt + θ)); a backward
+    one Eq. 1–2's pairing (z = E sin(ωt + θ')).
+    """
+    alpha = kin.gearbox.pressure_angle_rad
+    params: dict[str, float | None] = {}
+    ses: dict[str, float | None] = {}
+    whirl: dict[str, str] = {}
+    index = {t.component: k for k, t in enumerate(model.terms)}
+    for comp, (amp, phase, _src, _h, cos_alpha) in PAPER_TERMS.items():
+        params[amp] = params[phase] = ses[amp] = ses[phase] = None
+        if comp not in index:
+            continue
+        k = index[comp]
+        fwd, bwd = model.coef[1 + 2 * k], model.coef[2 + 2 * k]
+        scale = math.cos(alpha) if cos_alpha else 1.0
+        whirl[comp] = _major(fwd, bwd)
+        if whirl[comp] == "forward":
+            params[amp], params[phase] = abs(fwd) / scale, float(np.angle(fwd))
+        else:
+            params[amp] = abs(bwd) / scale
+            params[phase] = _wrap(math.pi / 2 - float(np.angle(bwd)))
+        if stats is not None:
+            s = stats[k]
+            ses[amp] = s.forward_se / scale
+            ses[phase] = s.phase_se if whirl[comp] == "forward" else s.backward_phase_se
+    if "planet_runout" in index:
+        k = index["planet_runout"]
+        fwd, bwd = model.coef[1 + 2 * k], model.coef[2 + 2 * k]
+        whirl["planet_runout"] = _major(fwd, bwd)
+        # Eq. 1-2 for planet 1 (φ_1 = 0): amplitude ε_P cos α, phase −β_P − α
+        if whirl["planet_runout"] == "forward":
+            amp, theta = abs(fwd), float(np.angle(fwd))
+        else:
+            amp, theta = abs(bwd), math.pi / 2 - float(np.angle(bwd))
+        params["epsilon_P"] = amp / math.cos(alpha)
+        params["beta_P"] = _wrap(-theta - alpha)
+    return params, ses, whirl
+
+
+def _wrap(x: float) -> float:
+    return float((x + math.pi) % (2 * math.pi) - math.pi)
+
+
+def _circle_r2(data: Data, kin: Kinematics) -> float:
+    """R² of Eqs. 4–5 alone: the three paper terms, one whirl direction each.
+
+    Each term takes the direction it has when the three are fitted freely, so
+    Eqs. 1–2's mirrored pairing is covered too.
+    """
+    terms = [make_term(kin, v[2], v[3]) for v in PAPER_TERMS.values()]
+    phi = design(terms, data.theta_c, data.t)
+    free, *_ = np.linalg.lstsq(phi, data.w, rcond=None)
+    keep = [0]
+    for k in range(len(terms)):
+        forward = abs(free[1 + 2 * k]) >= abs(free[2 + 2 * k])
+        keep.append(1 + 2 * k + (0 if forward else 1))
+    coef, *_ = np.linalg.lstsq(phi[:, keep], data.w, rcond=None)
+    rss = float(np.sum(np.abs(data.w - phi[:, keep] @ coef) ** 2))
+    tss = total_sum_of_squares(data)
+    return 1.0 - rss / tss if tss > 0 else float("nan")
+
+
+def _instantiate(model: Fit, kin: Kinematics, whirl: dict[str, str]) -> tuple[sp.Expr, sp.Expr]:
+    """The paper's terms in their fitted handedness, plus every extra term."""
+    c0 = model.coef[0]
+    z: sp.Expr = sp.Float(c0.real)
+    y: sp.Expr = sp.Float(c0.imag)
+    for k, term in enumerate(model.terms):
+        fwd, bwd = complex(model.coef[1 + 2 * k]), complex(model.coef[2 + 2 * k])
+        a = term.sympy_angle(kin)
+        parts = {"forward": fwd, "backward": bwd}
+        major = whirl.get(term.component) if term.component in PAPER_TERMS else None
+        if major == "backward":
+            # Eq. 1-2 pairing: z = E sin(a + θ'), y = E cos(a + θ')
+            e, th = abs(bwd), math.pi / 2 - float(np.angle(bwd))
+            z += sp.Float(e) * sp.sin(a + sp.Float(th))
+            y += sp.Float(e) * sp.cos(a + sp.Float(th))
+            parts.pop("backward")
+        for direction, phasor in parts.items():
+            e, ph = abs(phasor), float(np.angle(phasor))
+            if direction == "forward":  # Eq. 4-5 pairing
+                z += sp.Float(e) * sp.cos(a + sp.Float(ph))
+                y += sp.Float(e) * sp.sin(a + sp.Float(ph))
+            else:  # w = B e^{-ia}
+                z += sp.Float(e) * sp.cos(a - sp.Float(ph))
+                y += -sp.Float(e) * sp.sin(a - sp.Float(ph))
+    return z, y
+
+
+def _exponentials(expr: sp.Expr, kin: Kinematics) -> dict[float, complex]:
+    """Coefficients of e^{i q θ_C} (q signed) of a sum of A·cos/sin(linear angle + c).
+
+    Walks the sympy expression: every additive term must be a constant or a
+    constant times cos or sin of an angle linear in the kinematic symbols (and
+    t); anything else makes the check fail rather than pass.
+    """
+    ratio = {sp.Symbol(s.symbol): abs(s.ratio) for s in kin.sources.values()}
+    t = sp.Symbol("t")
+    out: dict[float, complex] = {}
+
+    def add(q: float, c: complex) -> None:
+        key = round(q, 9)
+        out[key] = out.get(key, 0j) + c
+
+    for term in sp.Add.make_args(sp.expand(expr)):
+        amp, func = term.as_coeff_Mul()
+        if func.is_Number:
+            add(0.0, complex(amp * func))
+            continue
+        if func.func not in (sp.cos, sp.sin):
+            raise ValueError(f"not a sum of sinusoids: {term}")
+        q, c = 0.0, 0.0
+        for sym, k in func.args[0].as_coefficients_dict().items():
+            if sym == 1:
+                c += float(k)
+            elif sym in ratio:
+                q += float(k) * ratio[sym]
+            elif sym == t:
+                q += float(k) * 1e6  # fixed frequencies: a separate axis
+            else:
+                raise ValueError(f"unknown symbol {sym} in {term}")
+        e = complex(np.exp(1j * c))
+        if func.func is sp.cos:
+            add(q, float(amp) * e / 2)
+            add(-q, float(amp) * e.conjugate() / 2)
+        else:
+            add(q, float(amp) * e / 2j)
+            add(-q, -float(amp) * e.conjugate() / 2j)
+    return out
+
+
+def _equal(a: sp.Expr, b: sp.Expr, kin: Kinematics, scale: float) -> bool:
+    """a == b as functions of time: every e^{i q θ_C} has the same coefficient."""
+    try:
+        ea, eb = _exponentials(a, kin), _exponentials(b, kin)
+    except ValueError:
+        return False
+    keys = set(ea) | set(eb)
+    return all(abs(ea.get(k, 0j) - eb.get(k, 0j)) <= 1e-9 * scale for k in keys)
+
+
+def _lists(components: list[str]) -> tuple[list[str], list[str], list[str]]:
+    matched = [c for c in PAPER_TERMS if c in components]
+    missing = [c for c in PAPER_TERMS if c not in components]
+    extra = [c for c in components if c not in PAPER_TERMS]
+    return matched, missing, extra
+
+
+def check_analytic(
+    model: Fit,
+    kin: Kinematics,
+    data: Data,
+    front: ParetoFront,
+    stats: list[TermStats],
+) -> AnalyticCheck:
+    """Compare ``model`` (and every front member) with Eqs. 4–5."""
+    params, ses, whirl = paper_parameters(model, kin, stats)
+    components = [t.component for t in model.terms]
+    matched, missing, extra = _lists(components)
+    for comp in matched:
+        minor = "backward" if whirl[comp] == "forward" else "forward"
+        extra.append(f"{comp} ({minor} whirl)")
+    z_model, y_model = sympy_channels(model, kin)
+    z_eq, y_eq = _instantiate(model, kin, whirl)
+    scale = float(np.abs(model.coef).max()) if model.coef.size else 1.0
+    equal = _equal(z_model, z_eq, kin, scale) and _equal(y_model, y_eq, kin, scale)
+    simplest = front.simplest_above(PAPER_R2)
+    members = []
+    for eq in front:
+        p, _, w = paper_parameters(eq.model, kin)
+        m, miss, ex = _lists(eq.components)
+        members.append(
+            {
+                "complexity": eq.complexity,
+                "matched": m,
+                "missing": miss,
+                "extra": ex,
+                "parameters": p,
+                "whirl": w,
+            }
+        )
+    r2 = _circle_r2(data, kin)
+    return AnalyticCheck(
+        parameters=params,
+        standard_errors=ses,
+        whirl=whirl,
+        r2=r2,
+        matched=matched,
+        missing=missing,
+        extra=extra,
+        sympy_equal=equal,
+        simplest_above_0_97=None
+        if simplest is None
+        else {"complexity": simplest.complexity, "components": simplest.components},
+        members=members,
+    )

@@ -1,0 +1,100 @@
+"""R² per channel and jointly, term ablation, the incremental build-up, standard errors."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from orbitsr.search.linear import Data, Fit, fit, residual
+
+__all__ = ["Goodness", "TermStats", "ablation", "buildup", "goodness", "term_stats"]
+
+
+@dataclass(frozen=True)
+class Goodness:
+    """R² of a model: both channels jointly, and each."""
+
+    r2: float
+    r2_z: float
+    r2_y: float
+
+
+def _tss(v: np.ndarray) -> float:
+    return float(np.sum((v - v.mean()) ** 2))
+
+
+def total_sum_of_squares(data: Data) -> float:
+    """Σ over both channels of the squared deviation from the channel mean."""
+    return _tss(data.w.real) + _tss(data.w.imag)
+
+
+def goodness(data: Data, model: Fit) -> Goodness:
+    """R² of ``model`` on ``data``."""
+    r = residual(data, model)
+    tz, ty = _tss(data.w.real), _tss(data.w.imag)
+    sz, sy = float(np.sum(r.real**2)), float(np.sum(r.imag**2))
+    joint = 1.0 - (sz + sy) / (tz + ty) if tz + ty > 0 else float("nan")
+    return Goodness(
+        joint,
+        1.0 - sz / tz if tz > 0 else float("nan"),
+        1.0 - sy / ty if ty > 0 else float("nan"),
+    )
+
+
+def ablation(data: Data, model: Fit) -> list[float]:
+    """Drop in joint R² when each term is left out and the rest refitted."""
+    tss = total_sum_of_squares(data)
+    if tss <= 0:
+        return [0.0] * len(model.terms)
+    out = []
+    for k in range(len(model.terms)):
+        rest = [t for j, t in enumerate(model.terms) if j != k]
+        out.append((fit(data, rest).rss - model.rss) / tss)
+    return out
+
+
+def buildup(data: Data, model: Fit, order: list[int]) -> list[float]:
+    """Joint R² as the terms are added one by one in ``order`` (the paper's Fig. 9)."""
+    tss = total_sum_of_squares(data)
+    out = []
+    for k in range(1, len(order) + 1):
+        sub = [model.terms[j] for j in order[:k]]
+        out.append(1.0 - fit(data, sub).rss / tss if tss > 0 else float("nan"))
+    return out
+
+
+@dataclass(frozen=True)
+class TermStats:
+    """Whirl phasors of one term and their standard errors."""
+
+    forward: complex
+    backward: complex
+    forward_se: float  # standard error of |F| (and of |B|), m
+    phase_se: float  # standard error of arg F, rad
+    backward_phase_se: float
+
+
+def term_stats(model: Fit, noise_var: float) -> list[TermStats]:
+    """Phasors and standard errors of every term of ``model``.
+
+    With white circular noise of E|n|² = ``noise_var`` per sample, a complex
+    coefficient has variance noise_var·(ΦᴴΦ)⁻¹ₖₖ, split evenly between its
+    radial (amplitude) and tangential (phase) parts. For a term alone over N
+    samples that is σ/√N, σ the noise per channel: the Cramér–Rao bound.
+    """
+    out = []
+    for k in range(len(model.terms)):
+        f, b = model.coef[1 + 2 * k], model.coef[2 + 2 * k]
+        se_f = float(np.sqrt(noise_var * model.inv_gram_diag[1 + 2 * k] / 2))
+        se_b = float(np.sqrt(noise_var * model.inv_gram_diag[2 + 2 * k] / 2))
+        out.append(
+            TermStats(
+                forward=complex(f),
+                backward=complex(b),
+                forward_se=se_f,
+                phase_se=se_f / abs(f) if abs(f) > 0 else float("inf"),
+                backward_phase_se=se_b / abs(b) if abs(b) > 0 else float("inf"),
+            )
+        )
+    return out

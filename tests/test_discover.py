@@ -1,0 +1,346 @@
+"""discover() against known answers: simulator truth and orbits only the test knows.
+
+Tolerances are the issue's: amplitudes within 3 % or 3 Cramér–Rao standard
+deviations (σ/√N for a term seen on two channels), whichever is larger;
+phases within 0.1 rad for terms above 10 µm; nothing above 1 µm invented.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from orbitsr import Kinematics, Run
+from orbitsr.cli import main
+from orbitsr.discover import DiscoverError, discover
+from orbitsr.io import write_run
+from orbitsr.sim import load_case, simulate
+from tests.conftest import GRC, RPM
+
+SIGMA = 2e-6
+
+
+def truth_lines(truth: dict) -> dict[str, tuple[complex, complex, float]]:
+    """component -> (forward, backward, Hz): phasors of every source summed."""
+    out: dict[str, list] = {}
+    for c in truth["components"]:
+        acc = out.setdefault(c["component"], [0j, 0j, c["frequency_hz"]])
+        acc[0] += c["forward_amplitude_m"] * np.exp(1j * c["forward_phase_rad"])
+        acc[1] += c["backward_amplitude_m"] * np.exp(1j * c["backward_phase_rad"])
+    return {k: (v[0], v[1], v[2]) for k, v in out.items()}
+
+
+def found_lines(result) -> dict[str, tuple[complex, complex]]:
+    out = {}
+    for row in result.to_dict()["terms"]:
+        fwd = row["amplitude_m"] * np.exp(1j * row["phase_rad"])
+        bwd = row["backward_amplitude_m"] * np.exp(1j * row["backward_phase_rad"])
+        out[row["component"]] = (fwd, bwd)
+    return out
+
+
+def assert_recovers(result, lines: dict[str, tuple[complex, complex, float]], sigma: float):
+    n = result.n_samples_used
+    crb = sigma / math.sqrt(n)
+    found = found_lines(result)
+    for comp, (fwd, bwd, _) in lines.items():
+        if max(abs(fwd), abs(bwd)) < 10 * crb:
+            continue  # below the noise: not required
+        assert comp in found, f"{comp} not found; found {sorted(found)}"
+        for want, got in zip((fwd, bwd), found[comp], strict=True):
+            tol = max(0.03 * abs(want), 3 * crb)
+            assert abs(abs(got) - abs(want)) <= tol, (comp, abs(got), abs(want), tol)
+            if abs(want) > 10e-6:
+                assert abs(np.angle(got / want)) < 0.1, (comp, np.angle(got / want))
+    for comp, (fwd, bwd) in found.items():
+        if comp not in lines:
+            assert max(abs(fwd), abs(bwd)) < 1e-6, f"invented {comp}: {abs(fwd)}, {abs(bwd)}"
+
+
+# -- orbits only the test knows ----------------------------------------------
+
+
+def orbit_run(lines, seconds=300.0, fs=100.0, sigma=SIGMA, seed=0, speed_variation=0.0):
+    """A run whose w = z + i y is the given lines plus white noise.
+
+    ``lines``: (order or None, fixed Hz or None, forward, backward).
+    """
+    rng = np.random.default_rng(seed)
+    n = round(seconds * fs)
+    t = np.arange(n) / fs
+    w0 = 22.1 * RPM
+    speed = w0 * (1 + speed_variation * np.sin(2 * np.pi * t / 47.0)) if speed_variation else w0
+    kin = Kinematics(GRC, speed, fs, n)
+    w = np.full(n, 3e-6 - 1e-6j)
+    for order, hz, fwd, bwd in lines:
+        phase = order * kin.carrier_angle if order is not None else 2 * np.pi * hz * t
+        w = w + fwd * np.exp(1j * phase) + bwd * np.exp(-1j * phase)
+    w = w + sigma * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
+    return Run(
+        gearbox=GRC,
+        sample_rate_hz=fs,
+        data={"/sun/y": w.imag, "/sun/z": w.real, "/speed/main_shaft": speed},
+        name="orbit",
+    )
+
+
+SUN2 = 2 * GRC.ratio  # order of sun 2p
+PLANET = GRC.ring_teeth / GRC.planet_teeth
+
+
+@pytest.fixture(scope="module")
+def grc_rated():
+    sim = simulate(load_case("grc-rated"), seconds=600.0, seed=11)
+    return sim, discover(sim.run)
+
+
+def test_simulated_grc_run_every_line_found_and_nothing_invented(grc_rated):
+    sim, result = grc_rated
+    assert_recovers(result, truth_lines(sim.truth), SIGMA)
+    assert set(truth_lines(sim.truth)) <= set(found_lines(result))
+
+
+def test_standard_errors_are_the_cramer_rao_bound(grc_rated):
+    _, result = grc_rated
+    crb = SIGMA / math.sqrt(result.n_samples_used)
+    for row in result.to_dict()["terms"]:
+        assert row["amplitude_se_m"] == pytest.approx(crb, rel=0.05)
+
+
+def test_noise_estimate_matches_the_probe_noise(grc_rated):
+    _, result = grc_rated
+    assert result.to_dict()["noise_m"] == pytest.approx(SIGMA, rel=0.02)
+
+
+def test_eqs_4_5_parameters_and_the_sympy_check(grc_rated):
+    sim, result = grc_rated
+    a = result.analytic
+    lines = truth_lines(sim.truth)
+    cos_a = math.cos(math.radians(20.0))
+    assert a.sympy_equal
+    assert a.matched == ["carrier_1p", "main_shaft_2p", "sun_2p"] and a.missing == []
+    assert a.whirl["carrier_1p"] == "backward"  # the simulator's carrier runout (Eqs. 1-2)
+    assert a.parameters["E_C"] == pytest.approx(abs(lines["carrier_1p"][1]) / cos_a, rel=0.01)
+    assert a.parameters["E_M"] == pytest.approx(abs(lines["main_shaft_2p"][0]), rel=0.01)
+    assert a.parameters["theta_M"] == pytest.approx(np.angle(lines["main_shaft_2p"][0]), abs=0.01)
+    assert a.parameters["E_S"] == pytest.approx(abs(lines["sun_2p"][0]), rel=0.01)
+    assert "planet_runout" in a.extra and "mesh" in a.extra
+    assert a.r2 > 0.97  # the paper's finding: three terms explain > 97 %
+    assert a.simplest_above_0_97 is not None
+
+
+def test_pure_eqs_4_5_orbit_recovers_the_papers_constants():
+    e_c, th_c, e_m, th_m, e_s, th_s = 60e-6, 0.4, 25e-6, -1.1, 8e-6, 2.0
+    cos_a = math.cos(math.radians(20.0))
+    lines = [
+        (1.0, None, e_c * cos_a * np.exp(1j * th_c), 0),
+        (2.0, None, e_m * np.exp(1j * th_m), 0),
+        (SUN2, None, e_s * np.exp(1j * th_s), 0),
+    ]
+    result = discover(orbit_run(lines, seconds=120.0))
+    p = result.analytic.parameters
+    crb = SIGMA / math.sqrt(12000)
+    assert p["E_C"] == pytest.approx(e_c, abs=3 * crb / cos_a)
+    assert p["E_M"] == pytest.approx(e_m, abs=3 * crb)
+    assert p["E_S"] == pytest.approx(e_s, abs=3 * crb)
+    for got, want in ((p["theta_C"], th_c), (p["theta_M"], th_m), (p["theta_S"], th_s)):
+        assert abs(math.remainder(got - want, 2 * math.pi)) < 3 * crb / 8e-6
+    assert result.analytic.extra == [
+        "carrier_1p (backward whirl)",
+        "main_shaft_2p (backward whirl)",
+        "sun_2p (backward whirl)",
+    ]
+    assert result.analytic.r2 == pytest.approx(result.goodness.r2, abs=1e-4)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_only_1p_and_2p_never_grows_a_sun_term(seed):
+    lines = [(1.0, None, 40e-6, 5e-6), (2.0, None, 15e-6j, 0)]
+    result = discover(orbit_run(lines, seconds=300.0, seed=seed))
+    assert [t.component for t in result.selected.terms] == ["carrier_1p", "main_shaft_2p"]
+
+
+def test_a_line_no_source_explains_is_reported_unexplained():
+    f_odd = 3.1  # Hz: no shaft or mesh harmonic within 0.03 Hz
+    lines = [(1.0, None, 40e-6, 0), (None, f_odd, 3e-6, 1e-6)]
+    result = discover(orbit_run(lines, seconds=300.0))
+    rows = {r["component"]: r for r in result.to_dict()["terms"]}
+    assert set(rows) == {"carrier_1p", "unexplained"}
+    odd = rows["unexplained"]
+    assert odd["frequency_hz"] == pytest.approx(f_odd, abs=1e-4)  # refined below a bin (3e-3 Hz)
+    assert odd["amplitude_m"] == pytest.approx(3e-6, abs=3 * SIGMA / math.sqrt(30000))
+    assert odd["nearest"]["component"] and abs(odd["nearest"]["difference_hz"]) > 0.02
+
+
+def test_hidden_random_orbits_are_recovered():
+    rng = np.random.default_rng(2026)
+    orders = {
+        "carrier_1p": 1.0,
+        "main_shaft_2p": 2.0,
+        "sun_2p": SUN2,
+        "planet_runout": PLANET,
+        "main_shaft_3p": 3.0,
+        "mesh": 99.0,
+    }
+    for trial in range(3):
+        chosen = rng.choice(list(orders), size=4, replace=False)
+        lines, want = [], {}
+        for comp in chosen:
+            amp = rng.uniform(2e-6, 40e-6)
+            fwd = amp * np.exp(1j * rng.uniform(-np.pi, np.pi))
+            bwd = rng.uniform(0, 0.5) * amp * np.exp(1j * rng.uniform(-np.pi, np.pi))
+            lines.append((orders[comp], None, fwd, bwd))
+            want[comp] = (fwd, bwd, 0.0)
+        result = discover(orbit_run(lines, seconds=200.0, seed=trial))
+        assert_recovers(result, want, SIGMA)
+
+
+def test_varying_speed_costs_no_accuracy():
+    case = load_case("grc-rated")
+    case.operating.speed_variation = 0.02
+    sim = simulate(case, seconds=600.0, seed=3)
+    assert sim.run["/speed/main_shaft"].ndim == 1
+    result = discover(sim.run)
+    assert_recovers(result, truth_lines(sim.truth), SIGMA)
+
+
+def test_dropouts_are_left_out_not_fatal():
+    case = load_case("grc-rated")
+    case.sensors.dropout_fraction = 0.02
+    sim = simulate(case, seconds=300.0)
+    result = discover(sim.run)
+    assert result.n_samples_used < sim.run.n_samples
+    assert any("dropout" in n for n in result.notes)
+    assert_recovers(result, truth_lines(sim.truth), SIGMA)
+
+
+def test_front_is_non_dominated_and_shaped_like_pysr(grc_rated):
+    _, result = grc_rated
+    df = result.equations_
+    for col in ("complexity", "loss", "score", "equation", "sympy_format"):
+        assert col in df.columns
+    assert df["complexity"].is_monotonic_increasing
+    assert df["loss"].is_monotonic_decreasing
+    best = result.front.best()
+    assert best.complexity in set(df["complexity"])
+    # the sympy expression evaluates to the model
+    row = df.iloc[2]
+    assert row["components"] == ["carrier_1p", "main_shaft_2p"]
+    import sympy as sp
+
+    value = row["sympy_format"].subs({sp.Symbol("theta_C"): 0.7})
+    assert isinstance(float(value), float)
+
+
+def test_ablation_and_buildup_agree(grc_rated):
+    _, result = grc_rated
+    drops = result.r2_drop
+    assert all(d > 0 for d in drops)
+    assert result.buildup_r2 == sorted(result.buildup_r2)
+    assert result.buildup_r2[-1] == pytest.approx(result.goodness.r2, abs=1e-12)
+    first = result.selected.terms[result.buildup_order[0]].component
+    assert first == "carrier_1p"
+
+
+def test_json_contract_and_determinism(grc_rated, tmp_path):
+    sim, result = grc_rated
+    doc = json.loads(result.to_json(tmp_path / "d.json"))
+    assert doc["schema"] == "orbitsr.discover/1"
+    for key in ("run", "engine", "seconds", "kinematics", "r2", "terms", "pareto", "analytic"):
+        assert key in doc
+    for key in ("carrier_hz", "sun_hz", "sun_rel_carrier_hz", "planet_rel_carrier_hz", "mesh_hz"):
+        assert key in doc["kinematics"]
+    for term in doc["terms"]:
+        for key in (
+            "component",
+            "frequency_hz",
+            "amplitude_m",
+            "phase_rad",
+            "amplitude_se_m",
+            "backward_amplitude_m",
+            "r2_drop",
+        ):
+            assert isinstance(term[key], (int, float, str))
+    for member in doc["pareto"]:
+        assert set(member) >= {"complexity", "loss", "r2", "expression", "components"}
+    analytic = doc["analytic"]
+    assert set(analytic["parameters"]) >= {"E_C", "theta_C", "E_M", "theta_M", "E_S", "theta_S"}
+    assert set(analytic["simplest_above_0_97"]) == {"complexity", "components"}
+    again = json.loads(discover(sim.run).to_json())
+    doc.pop("seconds")
+    again.pop("seconds")
+    assert again == doc
+
+
+# -- bad input -------------------------------------------------------------------
+
+
+def test_a_run_too_short_to_separate_sources_says_which_and_how_long():
+    run = orbit_run([(1.0, None, 40e-6, 0)], seconds=5.0)
+    with pytest.raises(DiscoverError) as info:
+        discover(run)
+    msg = str(info.value)
+    assert "too short to separate" in msg
+    assert "main_shaft_2p" in msg and "planet_runout" in msg
+    need = 1.5 / (PLANET - 2.0) / (22.1 / 60)
+    assert f"{need:.4g} s" in msg
+
+
+def test_speed_near_zero_is_refused():
+    run = orbit_run([(1.0, None, 40e-6, 0)], seconds=60.0)
+    stopped = run.with_data(data={"/speed/main_shaft": np.float64(0.0)})
+    with pytest.raises(DiscoverError, match="turns at 0 rpm"):
+        discover(stopped)
+
+
+def test_all_nan_channels_are_refused():
+    run = orbit_run([(1.0, None, 40e-6, 0)], seconds=60.0)
+    blank = run.with_data(data={"/sun/y": np.full(run.n_samples, np.nan)})
+    with pytest.raises(DiscoverError, match="all NaN"):
+        discover(blank)
+
+
+@pytest.mark.parametrize("bad", [0, -3, 2.5, True])
+def test_max_terms_must_be_a_positive_integer(bad):
+    with pytest.raises(DiscoverError, match="max_terms"):
+        discover(orbit_run([(1.0, None, 40e-6, 0)], seconds=60.0), max_terms=bad)
+
+
+def test_cli_discover_prints_front_and_writes_json(tmp_path):
+    sim = simulate(load_case("grc-rated"), seconds=120.0)
+    path = write_run(sim.run, tmp_path / "r.h5")
+    out = tmp_path / "d.json"
+    result = CliRunner().invoke(main, ["discover", str(path), "--json", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "Pareto front" in result.output and "carrier_1p" in result.output
+    assert "sympy check passed" in result.output
+    assert json.loads(out.read_text())["engine"] == "embedded"
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--max-terms", "0"], "--max-terms"),
+        (["--engine", "pyrs"], "unknown engine 'pyrs'"),
+    ],
+)
+def test_cli_bad_input_exits_2_and_writes_nothing(tmp_path, args, message):
+    sim = simulate(load_case("grc-rated"), seconds=30.0)
+    path = write_run(sim.run, tmp_path / "r.h5")
+    out = tmp_path / "d.json"
+    result = CliRunner().invoke(main, ["discover", str(path), "--json", str(out), *args])
+    assert result.exit_code == 2
+    assert message in result.stderr
+    assert not out.exists()
+
+
+def test_cli_too_short_run_exits_2(tmp_path):
+    path = write_run(orbit_run([(1.0, None, 40e-6, 0)], seconds=5.0), tmp_path / "short.h5")
+    result = CliRunner().invoke(main, ["discover", str(path), "--json", str(tmp_path / "x.json")])
+    assert result.exit_code == 2
+    assert result.stderr.startswith("Error: the run is too short")
+    assert not (tmp_path / "x.json").exists()
