@@ -6,9 +6,12 @@ The notebook API::
     run = orbitsr.open_run("run.h5")
     kin = orbitsr.Kinematics.from_run(run)
     kin.table()
+    result = orbitsr.discover(run)
+    result.equations_
 """
 
 from orbitsr.describe import describe
+from orbitsr.discover import Discovery, discover
 from orbitsr.exceptions import GearboxError, KinematicsError, OrbitsrError, RunFileError
 from orbitsr.io import open_run, write_run
 from orbitsr.kinematics import Kinematics
@@ -17,6 +20,7 @@ from orbitsr.run import Gearbox, Run
 __version__ = "0.1.0"
 
 __all__ = [
+    "Discovery",
     "Gearbox",
     "GearboxError",
     "Kinematics",
@@ -26,6 +30,7 @@ __all__ = [
     "RunFileError",
     "__version__",
     "describe",
+    "discover",
     "open_run",
     "write_run",
 ]

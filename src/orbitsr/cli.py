@@ -60,10 +60,12 @@ def main(debug: bool) -> None:
     displacement, the main-shaft speed, loads and planet-bearing gauges of one
     planetary stage. Start with
 
-        orbitsr inspect datasets/grc-rated.h5
+        orbitsr discover datasets/grc-rated.h5
 
-    to see what a run holds and at which frequencies each kinematic source
-    (carrier, sun, planets, tooth mesh) should appear.
+    to find the equation of the sun's orbit and compare it with the paper's
+    Eqs. 4-5, or `orbitsr inspect` to see what a run holds and at which
+    frequencies each kinematic source should appear. `orbitsr synth` writes
+    simulated runs with a known answer.
     """
     if debug:
         logging.basicConfig(level=logging.DEBUG, format="%(name)s: %(message)s")
