@@ -16,6 +16,7 @@ from typing import Any
 
 import click
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from orbitsr import __version__
@@ -174,7 +175,14 @@ def _render_inspect(info: dict[str, Any]) -> None:
     help="Most terms (besides the constant) on the Pareto front.",
 )
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of stochastic engines.")
-def discover(run: Path, engine: str, json_path: Path | None, max_terms: int, seed: int) -> None:
+@click.option(
+    "--budget",
+    type=click.FloatRange(min=0, min_open=True),
+    help="Wall-time budget in seconds for engines that take one (pysr, operon).",
+)
+def discover(
+    run: Path, engine: str, json_path: Path | None, max_terms: int, seed: int, budget: float | None
+) -> None:
     """Find the equation of the sun's orbit in RUN and check it against the paper.
 
     The sun's Y/Z displacement is modelled as a sum of whirl terms, one per
@@ -194,7 +202,9 @@ def discover(run: Path, engine: str, json_path: Path | None, max_terms: int, see
 
     loaded = open_run(run)
     with Console(stderr=True).status(f"discovering {run} with {engine}", spinner="dots"):
-        result = run_discovery(loaded, engine=engine, max_terms=max_terms, seed=seed)
+        result = run_discovery(
+            loaded, engine=engine, max_terms=max_terms, seed=seed, time_budget_s=budget
+        )
     doc = result.to_dict()
     if json_path is not None:
         result.to_json(json_path)
@@ -262,6 +272,29 @@ def _render_discovery(doc: dict[str, Any]) -> None:
     for note in doc["notes"]:
         con.print(f"note: {note}")
     con.print(f"[dim]{doc['engine']} engine, {doc['seconds']:.2f} s[/dim]")
+
+
+@main.command()
+def engines() -> None:
+    """List the search engines, whether each can run here, and how to fix it if not.
+
+    Never starts a download: PySR's usability is decided without importing it
+    (its import would fetch Julia).
+    """
+    from orbitsr.search import ENGINES
+
+    table = Table(title="search engines", title_justify="left")
+    for col in ("engine", "usable", "what", "why not / fix"):
+        table.add_column(col, no_wrap=col in ("engine", "usable"))
+    for name, cls in ENGINES.items():
+        avail = cls.availability()
+        table.add_row(
+            name,
+            "yes" if avail.usable else "no",
+            cls.description,
+            "" if avail.usable else escape(f"{avail.reason}; {avail.fix}"),
+        )
+    _console().print(table)
 
 
 class Length(click.ParamType):

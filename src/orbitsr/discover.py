@@ -299,6 +299,7 @@ def discover(
     max_terms: int = 10,
     seed: int = 0,
     library: RegressorLibrary | None = None,
+    time_budget_s: float | None = None,
 ) -> Discovery:
     """Discover the sun-orbit equation of ``run``.
 
@@ -314,6 +315,8 @@ def discover(
         Passed to stochastic backends; the embedded engine is deterministic.
     library : RegressorLibrary, optional
         Candidate terms; default :class:`~orbitsr.library.KinematicLibrary`.
+    time_budget_s : float, optional
+        Wall-time budget for engines that take one (PySR, Operon).
 
     Returns
     -------
@@ -336,7 +339,14 @@ def discover(
         notes.append(f"{dropped} samples with a sun-channel dropout were left out of the fit")
     lib = KinematicLibrary() if library is None else library
     terms = _candidates(lib.terms(kin), kin, run.duration_s, notes)
-    problem = SearchProblem(data=data, kin=kin, terms=tuple(terms), max_terms=max_terms, seed=seed)
+    problem = SearchProblem(
+        data=data,
+        kin=kin,
+        terms=tuple(terms),
+        max_terms=max_terms,
+        seed=seed,
+        time_budget_s=time_budget_s,
+    )
     outcome = backend.search(problem)
     notes.extend(outcome.notes)
     tss = total_sum_of_squares(data)

@@ -21,6 +21,7 @@ import sympy as sp
 
 from orbitsr.kinematics import Kinematics
 from orbitsr.library.base import Term
+from orbitsr.search.base import Candidate
 from orbitsr.search.linear import Fit
 
 __all__ = ["Equation", "ParetoFront", "channel_terms", "complexity", "sympy_channels"]
@@ -86,10 +87,16 @@ class Equation:
     loss: float
     r2: float
     score: float = 0.0
+    expressions: tuple[str, str] | None = None
+    sympy: tuple[sp.Expr, sp.Expr] | None = None
 
     @property
     def components(self) -> list[str]:
         return [t.component for t in self.model.terms]
+
+
+def _as_candidate(m: Fit | Candidate) -> Candidate:
+    return m if isinstance(m, Candidate) else Candidate(fit=m)
 
 
 class ParetoFront:
@@ -97,24 +104,26 @@ class ParetoFront:
 
     Parameters
     ----------
-    models : iterable of Fit
+    models : iterable of Fit or Candidate
+        A candidate's own complexity, loss and expressions are kept; a bare
+        Fit's are computed (PySR's node count, MSE per channel).
     kin : Kinematics
     tss : float
         Total sum of squares of both channels about their means (for R²).
     """
 
-    def __init__(self, models: Iterable[Fit], kin: Kinematics, tss: float) -> None:
+    def __init__(self, models: Iterable[Fit | Candidate], kin: Kinematics, tss: float) -> None:
         self.kin = kin
         self.tss = tss
-        best: dict[int, Fit] = {}
-        for m in models:
-            c = complexity(m.terms)
-            if c not in best or m.rss < best[c].rss:
-                best[c] = m
+        best: dict[int, tuple[float, Candidate]] = {}
+        for m in map(_as_candidate, models):
+            c = complexity(m.fit.terms) if m.complexity is None else m.complexity
+            loss = m.fit.rss / (2 * m.fit.n) if m.loss is None else m.loss
+            if c not in best or loss < best[c][0]:
+                best[c] = (loss, m)
         rows: list[Equation] = []
         for c in sorted(best):
-            m = best[c]
-            loss = m.rss / (2 * m.n)
+            loss, m = best[c]
             if rows and loss >= rows[-1].loss:
                 continue  # a simpler model does at least as well
             score = 0.0
@@ -123,7 +132,7 @@ class ParetoFront:
                 score = -(math.log(max(loss, 1e-300)) - math.log(max(prev.loss, 1e-300))) / (
                     c - prev.complexity
                 )
-            rows.append(Equation(m, c, loss, r2_of(m, tss), score))
+            rows.append(Equation(m.fit, c, loss, r2_of(m.fit, tss), score, m.expressions, m.sympy))
         self.equations = rows
 
     def __len__(self) -> int:
@@ -145,12 +154,16 @@ class ParetoFront:
                 return e
         return None
 
+    def expressions(self, e: Equation) -> tuple[str, str]:
+        """The z and y expressions of a front member (the backend's own if it gave them)."""
+        return e.expressions if e.expressions is not None else expression(e.model)
+
     def to_frame(self) -> pd.DataFrame:
         """The front as a DataFrame shaped like PySR's ``equations_``."""
         rows = []
         for e in self.equations:
-            z, y = expression(e.model)
-            sz, sy = sympy_channels(e.model, self.kin)
+            z, y = self.expressions(e)
+            sz, sy = e.sympy if e.sympy is not None else sympy_channels(e.model, self.kin)
             rows.append(
                 {
                     "complexity": e.complexity,

@@ -15,11 +15,15 @@ from orbitsr.search.base import (
     SearchProblem,
 )
 from orbitsr.search.embedded import EmbeddedSearch
+from orbitsr.search.operon_engine import OperonSearch
+from orbitsr.search.pysr_engine import PySRSearch
 
 __all__ = [
     "ENGINES",
     "Availability",
     "EmbeddedSearch",
+    "OperonSearch",
+    "PySRSearch",
     "SearchBackend",
     "SearchOutcome",
     "SearchProblem",
@@ -38,6 +42,8 @@ def register_engine(cls: type[SearchBackend]) -> type[SearchBackend]:
 
 
 register_engine(EmbeddedSearch)
+register_engine(PySRSearch)
+register_engine(OperonSearch)
 
 
 def engines() -> dict[str, Availability]:

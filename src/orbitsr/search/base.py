@@ -13,11 +13,13 @@ from __future__ import annotations
 import abc
 from dataclasses import dataclass, field
 
+import sympy as sp
+
 from orbitsr.kinematics import Kinematics
 from orbitsr.library.base import Term
 from orbitsr.search.linear import Data, Fit
 
-__all__ = ["Availability", "SearchBackend", "SearchOutcome", "SearchProblem"]
+__all__ = ["Availability", "Candidate", "SearchBackend", "SearchOutcome", "SearchProblem"]
 
 
 @dataclass(frozen=True)
@@ -32,24 +34,42 @@ class SearchProblem:
     time_budget_s: float | None = None
 
 
+@dataclass(frozen=True)
+class Candidate:
+    """One model a backend found.
+
+    ``fit`` is the model in orbitsr's whirl basis (for a free-form engine, the
+    kinematic terms its expression projects onto, refitted by least squares);
+    ``complexity``, ``loss`` and ``expressions`` are the backend's own when it
+    has them (None: computed from ``fit``).
+    """
+
+    fit: Fit
+    complexity: int | None = None
+    loss: float | None = None
+    expressions: tuple[str, str] | None = None
+    sympy: tuple[sp.Expr, sp.Expr] | None = None
+
+
 @dataclass
 class SearchOutcome:
     """The models a backend found and the one it selects.
 
     Attributes
     ----------
-    models : list of Fit
+    models : list of Fit or Candidate
         Candidate models (any number, any order); the Pareto front is built
         from them.
     selected : Fit
-        The model the backend decided on: the terms it judges present.
+        The model the backend decided on (the terms it judges present), in
+        the whirl basis.
     noise_var : float
         Estimated E|n|² of the residual per sample (complex), m².
     notes : list of str
         What the backend wants the user to know (dropped candidates, ...).
     """
 
-    models: list[Fit]
+    models: list[Fit | Candidate]
     selected: Fit
     noise_var: float
     notes: list[str] = field(default_factory=list)

@@ -32,7 +32,7 @@ from scipy import optimize, stats
 
 from orbitsr.library.base import Term
 from orbitsr.library.custom import fixed_frequency_term
-from orbitsr.search.base import SearchBackend, SearchOutcome, SearchProblem
+from orbitsr.search.base import Candidate, SearchBackend, SearchOutcome, SearchProblem
 from orbitsr.search.linear import Augmented, Data, Fit, Gram, fit, residual
 
 __all__ = ["EmbeddedSearch"]
@@ -232,13 +232,16 @@ class EmbeddedSearch(SearchBackend):
         for k in range(len(kinematic), len(selected_terms) + 1):
             models.append(fit(data, selected_terms[:k]))
         selected = models[-1]
+        candidates: list[Fit | Candidate] = list(models)
         logger.info(
             "embedded search: %d candidates, %d selected (%d unexplained)",
             len(terms),
             len(selected.terms),
             len(selected_terms) - len(kinematic),
         )
-        return SearchOutcome(models=models, selected=selected, noise_var=noise_var, notes=notes)
+        return SearchOutcome(
+            models=candidates, selected=selected, noise_var=noise_var, notes=notes
+        )
 
 
 def _sub(gram: Gram, indices: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
