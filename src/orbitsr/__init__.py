@@ -10,11 +10,13 @@ The notebook API::
     result.equations_
 """
 
+from orbitsr.compare import compare
 from orbitsr.describe import describe
 from orbitsr.discover import Discovery, discover
 from orbitsr.exceptions import GearboxError, KinematicsError, OrbitsrError, RunFileError
 from orbitsr.io import open_run, write_run
 from orbitsr.kinematics import Kinematics
+from orbitsr.loadshare import load_share
 from orbitsr.run import Gearbox, Run
 
 __version__ = "0.1.0"
@@ -29,8 +31,10 @@ __all__ = [
     "Run",
     "RunFileError",
     "__version__",
+    "compare",
     "describe",
     "discover",
+    "load_share",
     "open_run",
     "write_run",
 ]

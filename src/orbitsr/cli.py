@@ -275,6 +275,118 @@ def _render_discovery(doc: dict[str, Any]) -> None:
 
 
 @main.command()
+@click.argument("run", type=click.Path(path_type=Path))
+@click.option(
+    "--json",
+    "json_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Also write the result (schema orbitsr.loadshare/1) to this file.",
+)
+def loadshare(run: Path, json_path: Path | None) -> None:
+    """Planet load share Kγ of RUN from its planet-bearing gauges.
+
+    Kγ per bearing as the paper's Eq. 6 defines it (a bearing's gauges over
+    the mean of the same row across planets) and ISO 6336-style per planet
+    (planet total over the mean planet total); mean, max, min and the 1p
+    cycle of each, the upwind/downwind load ratio and the worst planet.
+
+    \b
+    Example:
+        orbitsr loadshare datasets/grc-rated.h5 --json ls.json
+    """
+    from orbitsr.loadshare import load_share
+
+    result = load_share(open_run(run))
+    doc = result.to_dict()
+    if json_path is not None:
+        result.to_json(json_path)
+    con = _console()
+    table = Table(title=f"load share Kγ of {doc['run']}", title_justify="left")
+    for col in ("planet", "bearing", "mean", "max", "min", "1p amplitude", "1p phase rad"):
+        table.add_column(col, justify="left" if col in ("planet", "bearing") else "right")
+    for p in doc["planets"]:
+        for r in doc["rows"]:
+            k = doc["kgamma"][p][r]
+            table.add_row(
+                p,
+                r,
+                f"{k['mean']:.4f}",
+                f"{k['max']:.4f}",
+                f"{k['min']:.4f}",
+                f"{k['cyclic_1p']['amplitude']:.4f}",
+                f"{k['cyclic_1p']['phase_rad']:+.3f}",
+            )
+        k = doc["kgamma_planet"][p]
+        table.add_row(
+            p,
+            "[bold]planet (ISO)[/bold]",
+            f"{k['mean']:.4f}",
+            f"{k['max']:.4f}",
+            f"{k['min']:.4f}",
+            f"{k['cyclic_1p']['amplitude']:.4f}",
+            f"{k['cyclic_1p']['phase_rad']:+.3f}",
+        )
+    con.print(table)
+    if doc["upwind_over_downwind"] is not None:
+        con.print(f"upwind rows carry {doc['upwind_over_downwind']:.3f}× the downwind rows")
+    con.print(f"worst planet: {doc['worst_planet']}")
+
+
+@main.command()
+@click.argument("baseline", type=click.Path(path_type=Path))
+@click.argument("runs", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option(
+    "--json",
+    "json_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Also write the table (schema orbitsr.compare/1) to this file.",
+)
+@click.option(
+    "--csv",
+    "csv_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Also write the table as CSV (one row per run and component).",
+)
+def compare(
+    baseline: Path, runs: tuple[Path, ...], json_path: Path | None, csv_path: Path | None
+) -> None:
+    """Compare each source's amplitude in RUNS with BASELINE (the paper's Table 2).
+
+    Every run is discovered; every kinematic component any of them holds is
+    estimated in all of them (by order of the carrier, so runs at different
+    speeds compare), with its % change from the baseline. Runs of another
+    gearbox or sample rate are refused.
+
+    \b
+    Example:
+        orbitsr compare rated.h5 m200kN.h5 p200kN.h5 --csv table2.csv
+    """
+    from orbitsr.compare import compare as run_compare
+
+    base = open_run(baseline)
+    others = [open_run(r) for r in runs]
+    with Console(stderr=True).status("discovering and comparing", spinner="dots"):
+        result = run_compare(base, others)
+    if json_path is not None:
+        result.to_json(json_path)
+    if csv_path is not None:
+        result.to_csv(csv_path)
+    doc = result.to_dict()
+    table = Table(title=f"amplitude µm (% change from {doc['baseline']})", title_justify="left")
+    table.add_column("component", no_wrap=True)
+    for r in doc["runs"]:
+        table.add_column(escape(r["label"]), justify="right")
+    for comp in result.components:
+        cells = []
+        for r in doc["runs"]:
+            c = r["components"][comp]
+            pct = "" if r["run"] == doc["baseline"] else f" ({c['pct_change']:+.0f} %)"
+            cells.append(f"{c['amplitude_m'] * 1e6:.2f}{pct}")
+        table.add_row(comp, *cells)
+    _console().print(table)
+
+
+@main.command()
 def engines() -> None:
     """List the search engines, whether each can run here, and how to fix it if not.
 

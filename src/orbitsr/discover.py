@@ -40,7 +40,7 @@ from orbitsr.verify.metrics import (
     total_sum_of_squares,
 )
 
-__all__ = ["DISCOVER_SCHEMA", "Discovery", "discover", "nearest_source"]
+__all__ = ["DISCOVER_SCHEMA", "Discovery", "discover", "nearest_source", "orbit_data"]
 
 logger = logging.getLogger(__name__)
 
@@ -236,7 +236,8 @@ def nearest_source(kin: Kinematics, frequency_hz: float, max_harmonic: int = 8) 
     return best
 
 
-def _data(run: Run, kin: Kinematics) -> Data:
+def orbit_data(run: Run, kin: Kinematics) -> Data:
+    """The sun's complex displacement at the samples where both channels are valid."""
     valid = np.isfinite(run.sun_y) & np.isfinite(run.sun_z)
     if not valid.any():
         raise DiscoverError(
@@ -333,7 +334,7 @@ def discover(
             f"discovery needs the shaft turning (at least {MIN_RPM} rpm)"
         )
     notes: list[str] = []
-    data = _data(run, kin)
+    data = orbit_data(run, kin)
     dropped = run.n_samples - data.n
     if dropped:
         notes.append(f"{dropped} samples with a sun-channel dropout were left out of the fit")
