@@ -29,6 +29,16 @@ __all__ = ["main"]
 
 EXIT_ERROR = 2
 
+REPORT_OPTION = click.option(
+    "--report",
+    "report_dir",
+    is_flag=False,
+    flag_value="",
+    default=None,
+    metavar="[DIR]",
+    help="Also write an HTML report to DIR/index.html (default DIR: reports/<run name>).",
+)
+
 
 class _Group(click.Group):
     """Turns library errors into ``Error: ...`` and exit code 2."""
@@ -180,8 +190,15 @@ def _render_inspect(info: dict[str, Any]) -> None:
     type=click.FloatRange(min=0, min_open=True),
     help="Wall-time budget in seconds for engines that take one (pysr, operon).",
 )
+@REPORT_OPTION
 def discover(
-    run: Path, engine: str, json_path: Path | None, max_terms: int, seed: int, budget: float | None
+    run: Path,
+    engine: str,
+    json_path: Path | None,
+    max_terms: int,
+    seed: int,
+    budget: float | None,
+    report_dir: str | None,
 ) -> None:
     """Find the equation of the sun's orbit in RUN and check it against the paper.
 
@@ -209,6 +226,17 @@ def discover(
     if json_path is not None:
         result.to_json(json_path)
     _render_discovery(doc)
+    if report_dir is not None:
+        _write_report(report_dir, loaded, discovery=result, seed=seed)
+
+
+def _write_report(report_dir: str, run: Any, **parts: Any) -> None:
+    from orbitsr.report import write_report
+
+    folder = Path(report_dir) if report_dir else Path("reports") / Path(run.name).stem
+    with Console(stderr=True).status("writing the report", spinner="dots"):
+        path = write_report(folder, run, command=" ".join(["orbitsr", *sys.argv[1:]]), **parts)
+    _console().print(f"report: [bold]{path}[/bold]")
 
 
 def _render_discovery(doc: dict[str, Any]) -> None:
@@ -282,7 +310,8 @@ def _render_discovery(doc: dict[str, Any]) -> None:
     type=click.Path(dir_okay=False, path_type=Path),
     help="Also write the result (schema orbitsr.loadshare/1) to this file.",
 )
-def loadshare(run: Path, json_path: Path | None) -> None:
+@REPORT_OPTION
+def loadshare(run: Path, json_path: Path | None, report_dir: str | None) -> None:
     """Planet load share Kγ of RUN from its planet-bearing gauges.
 
     Kγ per bearing as the paper's Eq. 6 defines it (a bearing's gauges over
@@ -296,7 +325,8 @@ def loadshare(run: Path, json_path: Path | None) -> None:
     """
     from orbitsr.loadshare import load_share
 
-    result = load_share(open_run(run))
+    loaded = open_run(run)
+    result = load_share(loaded)
     doc = result.to_dict()
     if json_path is not None:
         result.to_json(json_path)
@@ -330,6 +360,8 @@ def loadshare(run: Path, json_path: Path | None) -> None:
     if doc["upwind_over_downwind"] is not None:
         con.print(f"upwind rows carry {doc['upwind_over_downwind']:.3f}× the downwind rows")
     con.print(f"worst planet: {doc['worst_planet']}")
+    if report_dir is not None:
+        _write_report(report_dir, loaded, loadshare=result)
 
 
 @main.command()
@@ -347,8 +379,13 @@ def loadshare(run: Path, json_path: Path | None) -> None:
     type=click.Path(dir_okay=False, path_type=Path),
     help="Also write the table as CSV (one row per run and component).",
 )
+@REPORT_OPTION
 def compare(
-    baseline: Path, runs: tuple[Path, ...], json_path: Path | None, csv_path: Path | None
+    baseline: Path,
+    runs: tuple[Path, ...],
+    json_path: Path | None,
+    csv_path: Path | None,
+    report_dir: str | None,
 ) -> None:
     """Compare each source's amplitude in RUNS with BASELINE (the paper's Table 2).
 
@@ -384,6 +421,52 @@ def compare(
             cells.append(f"{c['amplitude_m'] * 1e6:.2f}{pct}")
         table.add_row(comp, *cells)
     _console().print(table)
+    if report_dir is not None:
+        _write_report(report_dir, base, comparison=result)
+
+
+@main.command()
+@click.argument("run", type=click.Path(path_type=Path))
+@click.option(
+    "-o",
+    "--output",
+    "report_dir",
+    default="",
+    metavar="DIR",
+    help="Folder of index.html (default: reports/<run name>).",
+)
+@click.option("--engine", default="embedded", show_default=True, help="Search backend.")
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option(
+    "--against",
+    multiple=True,
+    type=click.Path(path_type=Path),
+    help="Runs to compare with RUN as the baseline (Table 2); repeat for several.",
+)
+def report(run: Path, report_dir: str, engine: str, seed: int, against: tuple[Path, ...]) -> None:
+    """Write the full HTML report of RUN: discovery, load share, test cases.
+
+    One self-contained file (figures and styles inlined, no network request)
+    that opens from a USB stick. Load share is included when RUN has bearing
+    gauges, the test-case comparison when --against runs are given.
+
+    \b
+    Example:
+        orbitsr report datasets/grc-rated.h5 -o reports/rated
+    """
+    from orbitsr.compare import compare as run_compare
+    from orbitsr.discover import discover as run_discovery
+    from orbitsr.loadshare import load_share
+
+    loaded = open_run(run)
+    others = [open_run(r) for r in against]
+    with Console(stderr=True).status(f"discovering {run}", spinner="dots"):
+        found = run_discovery(loaded, engine=engine, seed=seed)
+        shares = load_share(loaded) if "/planet_bearing/tangential" in loaded else None
+        table = run_compare(loaded, others) if others else None
+    _write_report(
+        report_dir, loaded, discovery=found, loadshare=shares, comparison=table, seed=seed
+    )
 
 
 @main.command()

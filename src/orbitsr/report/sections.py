@@ -1,0 +1,296 @@
+"""The report's sections: a registry of context functions, one template each.
+
+A section is added by writing a function decorated with ``@section(name,
+title)`` that returns its template's context (or None when the report has no
+data for it) and a template ``templates/sections/<name>.html.j2``. Nothing
+else changes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from orbitsr.compare import Comparison
+from orbitsr.discover import Discovery
+from orbitsr.kinematics import Kinematics
+from orbitsr.loadshare import LoadShare
+from orbitsr.pareto import sympy_channels
+from orbitsr.report import figures
+from orbitsr.report.mathml import mathml, paper_equations
+from orbitsr.report.style import color
+from orbitsr.run import Run
+from orbitsr.search.linear import design
+from orbitsr.signal import Spectra, band_filter, spectra
+from orbitsr.signal.spectra import fill_gaps
+
+__all__ = ["SECTIONS", "ReportInputs", "Section", "section"]
+
+# the time window shown in time-domain figures
+SHOW_SECONDS = 30.0
+
+
+@dataclass
+class ReportInputs:
+    """Everything a section may draw on; missing parts leave their sections out."""
+
+    run: Run
+    discovery: Discovery | None = None
+    loadshare: LoadShare | None = None
+    comparison: Comparison | None = None
+    provenance: dict[str, Any] = field(default_factory=dict)
+    _cache: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def kin(self) -> Kinematics:
+        if "kin" not in self._cache:
+            self._cache["kin"] = Kinematics.from_run(self.run)
+        return self._cache["kin"]
+
+    @property
+    def spectra(self) -> Spectra:
+        if "spectra" not in self._cache:
+            self._cache["spectra"] = spectra(self.run)
+        return self._cache["spectra"]
+
+    def model_terms(self) -> list[tuple[str, np.ndarray]]:
+        """Each selected term's contribution to w = z + i·y at every sample."""
+        if "terms" not in self._cache:
+            d = self.discovery
+            if d is None:
+                raise ValueError("the model's terms need a discovery")
+            phi = design(d.selected.terms, self.kin.carrier_angle, self.run.time)
+            coef = d.selected.coef
+            parts = [("offset", np.full(self.run.n_samples, coef[0]))]
+            for k, term in enumerate(d.selected.terms):
+                parts.append(
+                    (term.component, phi[:, 1 + 2 * k : 3 + 2 * k] @ coef[1 + 2 * k : 3 + 2 * k])
+                )
+            self._cache["terms"] = parts
+        return self._cache["terms"]
+
+    def model(self) -> np.ndarray:
+        return sum((p for _, p in self.model_terms()), np.zeros(self.run.n_samples, complex))
+
+
+@dataclass(frozen=True)
+class Section:
+    name: str
+    title: str
+    build: Callable[[ReportInputs], dict[str, Any] | None]
+
+    @property
+    def template(self) -> str:
+        return f"sections/{self.name}.html.j2"
+
+
+SECTIONS: list[Section] = []
+
+
+def section(
+    name: str, title: str
+) -> Callable[[Callable[[ReportInputs], dict[str, Any] | None]], Any]:
+    """Register a section (in definition order)."""
+
+    def register(fn: Callable[[ReportInputs], dict[str, Any] | None]) -> Any:
+        SECTIONS.append(Section(name, title, fn))
+        return fn
+
+    return register
+
+
+def _um(x: float | None) -> str:
+    return "–" if x is None else f"{x * 1e6:.3f}"
+
+
+@section("summary", "Summary")
+def _summary(inp: ReportInputs) -> dict[str, Any] | None:
+    d = inp.discovery
+    if d is None:
+        return None
+    doc = d.to_dict()
+    z, y = sympy_channels(d.selected, d.kinematics)
+    a = doc["analytic"]
+    p, se = a["parameters"], a["standard_errors"]
+    rows = []
+    for amp, ph, comp in (
+        ("E_C", "theta_C", "carrier_1p"),
+        ("E_M", "theta_M", "main_shaft_2p"),
+        ("E_S", "theta_S", "sun_2p"),
+    ):
+        rows.append(
+            {
+                "component": comp,
+                "color": color(comp),
+                "amp": amp,
+                "phase": ph,
+                "value": _um(p.get(amp)),
+                "se": _um(se.get(amp)),
+                "phase_value": "–" if p.get(ph) is None else f"{p[ph]:+.4f}",
+                "phase_se": "–" if se.get(ph) is None else f"{se[ph]:.4f}",
+                "whirl": a["whirl"].get(comp, "not found"),
+            }
+        )
+    return {
+        "doc": doc,
+        "equation_z": mathml("z_µm", z, scale=1e6),
+        "equation_y": mathml("y_µm", y, scale=1e6),
+        "paper": paper_equations(),
+        "rows": rows,
+    }
+
+
+@section("kinematics", "Kinematics")
+def _kinematics(inp: ReportInputs) -> dict[str, Any] | None:
+    table = inp.kin.table().reset_index()
+    return {
+        "rows": table.to_dict("records"),
+        "rpm": inp.kin.carrier_rpm,
+        "gearbox": inp.run.gearbox.to_dict(),
+    }
+
+
+@section("spectra", "Spectra")
+def _spectra(inp: ReportInputs) -> dict[str, Any] | None:
+    s = inp.spectra
+    scale = 1.0 if not s.order_tracked else abs(inp.kin.carrier_hz)
+    peaks = s.peaks[s.peaks.channel == "whirl"].sort_values("frequency_hz")
+    return {
+        "spectra": figures.spectra_panels(s, scale),
+        "whirl": figures.whirl_panels(s, scale),
+        "order_tracked": s.order_tracked,
+        "peaks": [{**r, "color": color(r["component"])} for r in peaks.to_dict("records")],
+    }
+
+
+@section("orbit", "Orbit and time series")
+def _orbit(inp: ReportInputs) -> dict[str, Any] | None:
+    if inp.discovery is None:
+        return None
+    w = inp.model()
+    t, run = inp.run.time, inp.run
+    g = inp.discovery.goodness
+    revs = min(run.duration_s, 3.0 / max(abs(inp.kin.carrier_hz), 1e-9))
+    return {
+        "orbit": figures.orbit_plane(t, run.sun_y, run.sun_z, w.imag, w.real, revs),
+        "series": figures.time_series(
+            t,
+            run.sun_y,
+            run.sun_z,
+            w.imag,
+            w.real,
+            min(SHOW_SECONDS, run.duration_s),
+            (g.r2_y, g.r2_z),
+        ),
+    }
+
+
+@section("components", "Components and build-up")
+def _components(inp: ReportInputs) -> dict[str, Any] | None:
+    d = inp.discovery
+    if d is None or not d.selected.terms:
+        return None
+    run, kin = inp.run, inp.kin
+    terms = inp.model_terms()[1:]
+    z = fill_gaps(run.sun_z)
+    filtered = []
+    for k in d.buildup_order[:5]:
+        comp, contribution = terms[k]
+        f = d.selected.terms[k].frequency_hz(kin)
+        half = min(0.15, 0.45 * f)
+        if f + half >= run.sample_rate_hz / 2:
+            continue  # no room for a band filter below Nyquist
+        meas = band_filter(z, run.sample_rate_hz, f, half)
+        filtered.append((comp, meas, contribution.real))
+    steps, acc = [], np.full(run.n_samples, d.selected.coef[0])
+    for n, k in enumerate(d.buildup_order[:6]):
+        acc = acc + terms[k][1]
+        steps.append(
+            (
+                " + ".join(terms[j][0] for j in d.buildup_order[: n + 1]),
+                acc.real.copy(),
+                d.buildup_r2[n],
+            )
+        )
+    window = min(SHOW_SECONDS, run.duration_s)
+    return {
+        "components": figures.component_panels(run.time, filtered, window),
+        "buildup": figures.buildup_panels(run.time, run.sun_z, steps, window),
+    }
+
+
+@section("pareto", "Pareto front")
+def _pareto(inp: ReportInputs) -> dict[str, Any] | None:
+    d = inp.discovery
+    if d is None:
+        return None
+    doc = d.to_dict()
+    from orbitsr.pareto import complexity
+
+    selected = complexity(d.selected.terms)
+    best = doc["selection"]["pysr_best"]["complexity"]
+    paper = (doc["analytic"]["simplest_above_0_97"] or {}).get("complexity")
+    rows = [
+        {
+            **r,
+            "mark": ("selected " if r["complexity"] == selected else "")
+            + ("PySR best " if r["complexity"] == best else "")
+            + ("paper rule" if r["complexity"] == paper else ""),
+        }
+        for r in doc["pareto"]
+    ]
+    return {"figure": figures.pareto_plot(doc["pareto"], selected, best, paper), "rows": rows}
+
+
+@section("ablation", "Ablation and the analytic check")
+def _ablation(inp: ReportInputs) -> dict[str, Any] | None:
+    d = inp.discovery
+    if d is None or not d.selected.terms:
+        return None
+    doc = d.to_dict()
+    terms = [{**t, "color": color(t["component"])} for t in doc["terms"]]
+    return {
+        "figure": figures.ablation_bars(doc["terms"]),
+        "terms": terms,
+        "analytic": doc["analytic"],
+    }
+
+
+@section("loadshare", "Planet load share")
+def _loadshare(inp: ReportInputs) -> dict[str, Any] | None:
+    ls = inp.loadshare
+    if ls is None:
+        return None
+    doc = ls.to_dict()
+    return {
+        "doc": doc,
+        "kgamma": figures.kgamma_lines(
+            inp.run.time, ls.planet, ls.planets, min(120.0, inp.run.duration_s)
+        ),
+        "pins": figures.pin_distribution(ls.distribution, ls.planets, ls.rows, ls.units),
+    }
+
+
+@section("compare", "Test cases")
+def _compare(inp: ReportInputs) -> dict[str, Any] | None:
+    c = inp.comparison
+    if c is None:
+        return None
+    doc = c.to_dict()
+    labels = [r["label"] for r in doc["runs"]]
+    amps = np.array(
+        [[r["components"][k]["amplitude_m"] for k in c.components] for r in doc["runs"]]
+    )
+    return {
+        "figure": figures.compare_bars(labels, c.components, amps),
+        "doc": doc,
+        "components": c.components,
+    }
+
+
+@section("provenance", "Provenance")
+def _provenance(inp: ReportInputs) -> dict[str, Any] | None:
+    return {"items": inp.provenance}
