@@ -85,7 +85,7 @@ def main() -> None:
                 )
                 if first_full is None and len(hit) == len(lines):
                     first_full = dt
-        ratios.append((label, t_emb, first_full))
+        ratios.append((label, t_emb, first_full, rows[-1][3] if avail["operon"].usable else None))
         print(f"{label}: done", flush=True)
     table = [
         "| run | engine | generations | wall s | R² | true terms recovered "
