@@ -470,6 +470,111 @@ def report(run: Path, report_dir: str, engine: str, seed: int, against: tuple[Pa
 
 
 @main.command()
+@click.argument("measured", type=click.Path(path_type=Path))
+@click.argument("simulated", type=click.Path(path_type=Path))
+@click.option(
+    "--heldout",
+    nargs=2,
+    type=click.Path(path_type=Path),
+    metavar="MEASURED2 SIMULATED2",
+    help="A second pair (another load or speed) to judge the fitted effects on.",
+)
+@click.option(
+    "--json",
+    "json_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Also write the diagnosis (schema orbitsr.gap/1) to this file.",
+)
+@REPORT_OPTION
+def gap(
+    measured: Path,
+    simulated: Path,
+    heldout: tuple[Path, Path] | None,
+    json_path: Path | None,
+    report_dir: str | None,
+) -> None:
+    """Where SIMULATED departs from MEASURED, which unmodelled effect causes it.
+
+    Both runs are decomposed into the same kinematic components; every effect
+    of the library (carrier runout, gear-coupling misalignment, planet runout,
+    sun spline coupling, mesh variation, structural flexibility, insufficient
+    damping, planet position error, row load asymmetry) is fitted on this pair
+    and scored on the held-out pair (--heldout, or the last 40 % of both runs).
+    It then says how far the gap shrinks once the recommended effects are
+    added. The simulated run must start at the same shaft position as the
+    measured one, as a model driven by the measured loads does.
+
+    \b
+    Example:
+        orbitsr gap rated.h5 model.h5 --heldout rated-14rpm.h5 model-14rpm.h5
+    """
+    from orbitsr.diagnose import gap as run_gap
+
+    pair = (open_run(measured), open_run(simulated))
+    held = None if not heldout else (open_run(heldout[0]), open_run(heldout[1]))
+    with Console(stderr=True).status("diagnosing the gap", spinner="dots"):
+        result = run_gap(*pair, heldout=held)
+    if json_path is not None:
+        result.to_json(json_path)
+    doc = result.to_dict()
+    con = _console()
+    where = Table(title="where the gap is (largest first)", title_justify="left")
+    for col in (
+        "component",
+        "channel",
+        "Hz",
+        "measured µm",
+        "simulated µm",
+        "phase err rad",
+        "share",
+    ):
+        where.add_column(col, justify="left" if col in ("component", "channel") else "right")
+    for w in doc["where"][:10]:
+        where.add_row(
+            escape(w["component"]),
+            w["channel"],
+            f"{w['frequency_hz']:.4f}",
+            f"{w['measured_amplitude_m'] * 1e6:.3f}",
+            f"{w['simulated_amplitude_m'] * 1e6:.3f}",
+            f"{w['phase_error_rad']:+.3f}",
+            f"{w['gap_share']:.1%}",
+        )
+    con.print(where)
+    causes = Table(
+        title="which effect (ranked by the held-out gap it closes)", title_justify="left"
+    )
+    for col in ("effect", "components", "train shrink", "held-out shrink"):
+        causes.add_column(col, justify="left" if col in ("effect", "components") else "right")
+    for c in doc["causes"]:
+        causes.add_row(
+            c["effect"],
+            escape(", ".join(c["components"])),
+            f"{c['train_shrink']:.1%}",
+            f"{c['heldout_shrink']:.1%}",
+        )
+    con.print(causes)
+    g = doc["gap"]
+    con.print(f"recommended: [bold]{', '.join(doc['recommended']) or 'nothing'}[/bold]")
+    con.print(
+        f"orbit gap: train {g['train_before_m'] * 1e6:.3f} -> {g['train_after_m'] * 1e6:.3f} µm, "
+        f"held-out {g['heldout_before_m'] * 1e6:.3f} -> {g['heldout_after_m'] * 1e6:.3f} µm "
+        f"(noise floor {g['noise_floor_m'] * 1e6:.3f} µm); held-out relative gap closed "
+        f"{g['heldout_shrink']:.1%}"
+    )
+    for row in doc["open_search"]:
+        if not row["in_library"]:
+            near = row.get("nearest", {}).get("component", "?")
+            con.print(
+                f"open search: {row['component']} at {row['frequency_hz']:.4f} Hz, "
+                f"{row['amplitude_m'] * 1e6:.3f} µm, outside the library (nearest {near})"
+            )
+    for note in doc["notes"]:
+        con.print(f"note: {note}")
+    if report_dir is not None:
+        _write_report(report_dir, pair[0], gap=result)
+
+
+@main.command()
 def engines() -> None:
     """List the search engines, whether each can run here, and how to fix it if not.
 

@@ -121,6 +121,7 @@ def write_report(
     discovery: Discovery | None = None,
     loadshare: LoadShare | None = None,
     comparison: Comparison | None = None,
+    gap: Any = None,
     command: str | None = None,
     seed: int | None = None,
 ) -> Path:
@@ -130,6 +131,7 @@ def write_report(
         discovery=discovery,
         loadshare=loadshare,
         comparison=comparison,
+        gap=gap,
         provenance=provenance(run, discovery, command, seed),
     )
     html = render_report(inputs)

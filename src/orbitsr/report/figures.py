@@ -19,6 +19,7 @@ __all__ = [
     "buildup_panels",
     "compare_bars",
     "component_panels",
+    "gap_bars",
     "kgamma_lines",
     "orbit_plane",
     "pareto_plot",
@@ -262,6 +263,34 @@ def pin_distribution(dist: np.ndarray, planets: list[str], rows: list[str], unit
     ax.set_ylabel(f"mean gauge load ({units})")
     ax.set_title("axial pin-load distribution (upwind row first)")
     ax.legend(fontsize=8, ncols=n_p)
+    return svg(fig)
+
+
+def gap_bars(causes: list[dict[str, Any]]) -> str:
+    """Share of the gap each candidate effect closes, on the training and held-out pairs."""
+    fig = figure(8.0, 0.4 * max(len(causes), 1) + 1.2)
+    ax = fig.subplots()
+    names = [c["effect"] for c in causes][::-1]
+    y = np.arange(len(names))
+    ax.barh(
+        y + 0.2,
+        [c["train_shrink"] for c in causes][::-1],
+        0.4,
+        label="training pair",
+        color="#9ecae1",
+    )
+    ax.barh(
+        y - 0.2,
+        [c["heldout_shrink"] for c in causes][::-1],
+        0.4,
+        label="held-out pair",
+        color="#08519c",
+    )
+    ax.set_yticks(y, names)
+    ax.set_xlim(0, 1)
+    ax.set_xlabel("fraction of the relative gap closed")
+    ax.set_title("candidate effects")
+    ax.legend(fontsize=8)
     return svg(fig)
 
 

@@ -41,6 +41,7 @@ class ReportInputs:
     discovery: Discovery | None = None
     loadshare: LoadShare | None = None
     comparison: Comparison | None = None
+    gap: Any = None  # orbitsr.diagnose.GapResult
     provenance: dict[str, Any] = field(default_factory=dict)
     _cache: dict[str, Any] = field(default_factory=dict)
 
@@ -288,6 +289,18 @@ def _compare(inp: ReportInputs) -> dict[str, Any] | None:
         "figure": figures.compare_bars(labels, c.components, amps),
         "doc": doc,
         "components": c.components,
+    }
+
+
+@section("gap", "Sim-to-real gap")
+def _gap(inp: ReportInputs) -> dict[str, Any] | None:
+    if inp.gap is None:
+        return None
+    doc = inp.gap.to_dict()
+    return {
+        "doc": doc,
+        "where": doc["where"][:12],
+        "figure": figures.gap_bars(doc["causes"]),
     }
 
 
