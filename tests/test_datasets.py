@@ -51,3 +51,19 @@ def test_regenerating_gives_the_same_content(cmd, tmp_path):
 def test_datasets_folder_stays_small():
     total = sum(p.stat().st_size for p in DATASETS.rglob("*") if p.is_file())
     assert total < 5 * 2**20
+
+
+def test_csv_example_converts_with_its_map_and_regenerates():
+    import importlib.util as iu
+
+    from orbitsr.convert import convert, load_map
+
+    run, notes = convert(DATASETS / "rig-example.csv", load_map(DATASETS / "rig-example.map.toml"))
+    assert run.n_samples == 4000 and run.sample_rate_hz == 100.0
+    assert notes == []
+    spec = iu.spec_from_file_location("make_csv", DATASETS / "make_csv_example.py")
+    module = iu.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    before = (DATASETS / "rig-example.csv").read_bytes()
+    module.main()
+    assert (DATASETS / "rig-example.csv").read_bytes() == before

@@ -1,0 +1,296 @@
+"""From what a test rig or simulator wrote (CSV, .mat, TDMS) to a run file.
+
+A *map* (TOML) names, for each run-file path, the source channel and its
+units, and gives the gearbox and the sample rate (or the time column to
+derive it from)::
+
+    [run]
+    time = "Time_s"              # or: sample_rate_hz = 100.0
+    source = "measured"
+    [gearbox]
+    ring_teeth = 99
+    planet_teeth = 39
+    sun_teeth = 21
+    n_planets = 3
+    pressure_angle_deg = 20.0
+    [channels]
+    "/sun/y" = { column = "SunProxY", units = "um" }
+    "/sun/z" = { column = "SunProxZ", units = "um" }
+    "/speed/main_shaft" = { column = "LSS_rpm", units = "rpm" }
+    "/loads/torque" = { column = "Torque_kNm", units = "N·m", scale = 1000.0 }
+    "/planet_bearing/tangential" = { columns = ["A_up_1", "…"], shape = [3, 2, 6] }
+
+``suggest_map(source)`` writes a starting map from the channel names it sees.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from orbitsr.exceptions import did_you_mean
+from orbitsr.io.sources import ConvertError, SourceTable, open_source
+from orbitsr.run import CHANNELS, Gearbox, Run
+from orbitsr.units import QUANTITIES
+
+__all__ = ["ConvertError", "convert", "load_map", "suggest_map"]
+
+JITTER_RTOL = 1e-6
+GAP_FACTOR = 1.5
+_RUN_KEYS = {
+    "time",
+    "time_units",
+    "sample_rate_hz",
+    "source",
+    "test_case",
+    "non_torque_load_kN",
+    "description",
+}
+_CHANNEL_KEYS = {"column", "columns", "units", "scale", "shape"}
+
+
+def load_map(path: str | Path) -> dict[str, Any]:
+    """Read a map file (TOML)."""
+    p = Path(path)
+    try:
+        return tomllib.loads(p.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ConvertError(f"{p}: cannot be read ({exc.strerror or exc})") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ConvertError(f"{p}: is not valid TOML ({exc})") from exc
+
+
+def _check_keys(where: str, got: dict[str, Any], allowed: set[str]) -> None:
+    for key in got:
+        if key not in allowed:
+            raise ConvertError(
+                f"map {where}: unknown key '{key}'; known: {', '.join(sorted(allowed))}."
+                + did_you_mean(key, allowed)
+            )
+
+
+def _time_grid(
+    t: np.ndarray, rate: float | None, resample: float | None
+) -> tuple[float, np.ndarray, list[str]]:
+    """Sample rate and, per source sample, its index on the uniform grid (or -1)."""
+    notes: list[str] = []
+    if t.size < 2 or not np.all(np.isfinite(t)):
+        raise ConvertError("the time column needs at least 2 finite values")
+    dt = np.diff(t)
+    if np.any(dt <= 0):
+        k = int(np.flatnonzero(dt <= 0)[0])
+        raise ConvertError(
+            f"the time column goes from {t[k]!r} to {t[k + 1]!r} at row {k + 1}: it must increase"
+        )
+    nominal = float(np.median(dt)) if rate is None else 1.0 / rate
+    gaps = dt > GAP_FACTOR * nominal
+    jitter = float(np.max(np.abs(dt[~gaps] / nominal - 1.0))) if (~gaps).any() else 0.0
+    if resample is None and jitter > JITTER_RTOL:
+        raise ConvertError(
+            f"the time column is not uniform: steps vary by {jitter:.3g} of the median step "
+            f"{nominal:.6g} s; pass --resample HZ to interpolate onto a uniform grid"
+        )
+    if gaps.any():
+        notes.append(f"{int(gaps.sum())} gaps in the time column become NaN dropouts")
+    fs = resample if resample is not None else 1.0 / nominal
+    if resample is None and abs(fs - round(fs)) < 1e-6 * fs:
+        fs = float(round(fs))  # 1 / 0.0100000000001 is 100 Hz
+    return fs, dt, notes
+
+
+def _resample(t: np.ndarray, values: np.ndarray, grid: np.ndarray, nominal: float) -> np.ndarray:
+    out = np.interp(grid, t, values, left=np.nan, right=np.nan)
+    # a grid point farther than a step from any source sample is in a gap
+    idx = np.clip(np.searchsorted(t, grid), 1, t.size - 1)
+    nearest = np.minimum(np.abs(grid - t[idx - 1]), np.abs(t[idx] - grid))
+    out[nearest > GAP_FACTOR * nominal / 2 + 1e-12] = np.nan
+    return out
+
+
+def convert(
+    source: str | Path | SourceTable,
+    mapping: dict[str, Any],
+    *,
+    resample_hz: float | None = None,
+    name: str = "<converted>",
+) -> tuple[Run, list[str]]:
+    """Build a run from ``source`` as ``mapping`` says (see the module docstring).
+
+    Returns
+    -------
+    (Run, notes)
+    """
+    table = source if isinstance(source, SourceTable) else open_source(source)
+    _check_keys("top level", mapping, {"run", "gearbox", "channels"})
+    run_attrs = dict(mapping.get("run", {}))
+    _check_keys("[run]", run_attrs, _RUN_KEYS)
+    if "gearbox" not in mapping:
+        raise ConvertError(
+            "map has no [gearbox] table: give the tooth counts, n_planets and pressure_angle_deg"
+        )
+    try:
+        gearbox = Gearbox(**mapping["gearbox"])
+    except TypeError as exc:
+        raise ConvertError(f"map [gearbox]: {exc}") from exc
+    chans = mapping.get("channels", {})
+    for path in chans:
+        if path not in CHANNELS:
+            raise ConvertError(
+                f"map [channels]: '{path}' is not a run-file path; known: {', '.join(CHANNELS)}."
+                + did_you_mean(path, CHANNELS)
+            )
+    for required in ("/sun/y", "/sun/z", "/speed/main_shaft"):
+        if required not in chans:
+            raise ConvertError(f"map [channels] has no '{required}': every run needs it")
+
+    data: dict[str, np.ndarray] = {}
+    length: tuple[str, int] | None = None
+    for path, spec in chans.items():
+        _check_keys(f"[channels] '{path}'", spec, _CHANNEL_KEYS)
+        quantity = QUANTITIES[CHANNELS[path].quantity]
+        unit = spec.get("units")
+        problem = quantity.check(unit)
+        if problem:
+            raise ConvertError(f"map [channels] '{path}' {problem}")
+        factor = quantity.factor(unit)
+        scale = float(spec.get("scale", 1.0)) * (1.0 if factor is None else factor)
+        if "columns" in spec:
+            cols = [table.get(c) for c in spec["columns"]]
+            shape = tuple(
+                spec.get("shape", (gearbox.n_planets, 1, len(cols) // gearbox.n_planets))
+            )
+            if math.prod(shape) != len(cols):
+                raise ConvertError(
+                    f"map [channels] '{path}': {len(cols)} columns do not fill shape {list(shape)}"
+                )
+            values = np.stack(cols, axis=1).reshape(-1, *shape)
+        elif "column" in spec:
+            values = table.get(spec["column"])
+        else:
+            raise ConvertError(f"map [channels] '{path}': give 'column' (or 'columns' for gauges)")
+        if length is not None and values.shape[0] != length[1]:
+            raise ConvertError(
+                f"{table.path}: '{path}' has {values.shape[0]} rows, "
+                f"'{length[0]}' has {length[1]}: "
+                "every channel must have the same length"
+            )
+        length = length or (path, values.shape[0])
+        data[path] = values * scale
+
+    notes: list[str] = []
+    rate = run_attrs.get("sample_rate_hz")
+    if "time" in run_attrs:
+        t = table.get(run_attrs["time"]) * {"s": 1.0, "ms": 1e-3}.get(
+            run_attrs.get("time_units", "s"), 1.0
+        )
+        fs, _, tnotes = _time_grid(t, rate, resample_hz)
+        notes += tnotes
+        grid = t[0] + np.arange(math.floor((t[-1] - t[0]) * fs + 1e-6) + 1) / fs
+        nominal = 1.0 / fs if resample_hz is None else float(np.median(np.diff(t)))
+        for path, values in data.items():
+            flat = values.reshape(values.shape[0], -1)
+            cols = [_resample(t, flat[:, j], grid, nominal) for j in range(flat.shape[1])]
+            data[path] = np.stack(cols, axis=1).reshape(grid.size, *values.shape[1:])
+        if resample_hz is not None:
+            notes.append(f"resampled onto a uniform {resample_hz:g} Hz grid")
+        rate = fs
+    elif rate is None:
+        raise ConvertError(
+            "map [run] needs 'sample_rate_hz' or the 'time' column to derive it from"
+        )
+    elif resample_hz is not None:
+        raise ConvertError("--resample needs a time column ([run] time = ...)")
+    for path in list(data):
+        if CHANNELS[path].ndim == (1,) or path == "/speed/main_shaft" or path == "/speed/sun":
+            data[path] = data[path].reshape(-1)
+    run = Run(
+        gearbox=gearbox,
+        sample_rate_hz=float(rate),
+        data=data,
+        units={
+            p: "microstrain"
+            for p in data
+            if QUANTITIES[CHANNELS[p].quantity].factor(chans[p].get("units")) is None
+        },
+        source=run_attrs.get("source"),
+        test_case=run_attrs.get("test_case"),
+        non_torque_load_kN=run_attrs.get("non_torque_load_kN"),
+        description=run_attrs.get("description"),
+        name=name,
+    )
+    return run, notes
+
+
+_PATTERNS: list[tuple[str, str]] = [
+    ("time", r"^(t|time|zeit)([_ ]?\(?s\)?)?$|^time[_ ]"),
+    ("/sun/y", r"sun.*y|y.*sun"),
+    ("/sun/z", r"sun.*z|z.*sun"),
+    ("/speed/main_shaft", r"lss|main.?shaft|rotor.?(speed|rpm)|carrier.?speed"),
+    ("/loads/torque", r"torque|mx$"),
+    ("/loads/bending_y", r"bend.*y|^my$"),
+    ("/loads/bending_z", r"bend.*z|^mz$"),
+]
+
+
+def _units(name: str, path: str) -> str | None:
+    low = name.lower()
+    if path.startswith("/sun"):
+        return "um" if re.search(r"um|µm|micro", low) else "mm" if "mm" in low else "m"
+    if path.startswith("/speed"):
+        return "rad/s" if "rad" in low else "Hz" if low.endswith("hz") else "rpm"
+    return None
+
+
+def suggest_map(source: str | Path | SourceTable) -> str:
+    """A starting map (TOML text) from the channel names of ``source``."""
+    table = source if isinstance(source, SourceTable) else open_source(source)
+    found: dict[str, str] = {}
+    for name in table.channels:
+        for path, pattern in _PATTERNS:
+            if path not in found and re.search(pattern, name, re.IGNORECASE):
+                found[path] = name
+                break
+    lines = [
+        f"# map for {table.path.name}: check every line, then "
+        "orbitsr convert SOURCE -o run.h5 --map THIS",
+        "[run]",
+    ]
+    if "time" in found:
+        lines.append(f'time = "{found.pop("time")}"')
+    else:
+        lines.append("sample_rate_hz = 100.0  # no time column recognised: set the rate")
+    lines += [
+        'source = "measured"',
+        "",
+        "[gearbox]  # the GRC's planetary stage; edit for yours",
+        "ring_teeth = 99",
+        "planet_teeth = 39",
+        "sun_teeth = 21",
+        "n_planets = 3",
+        "pressure_angle_deg = 20.0",
+        "",
+        "[channels]",
+    ]
+    for path in (
+        "/sun/y",
+        "/sun/z",
+        "/speed/main_shaft",
+        "/loads/torque",
+        "/loads/bending_y",
+        "/loads/bending_z",
+    ):
+        if path in found:
+            unit = _units(found[path], path)
+            extra = f', units = "{unit}"' if unit else ""
+            lines.append(f'"{path}" = {{ column = "{found[path]}"{extra} }}')
+        elif path in ("/sun/y", "/sun/z", "/speed/main_shaft"):
+            lines.append(f'# "{path}" = {{ column = "?" }}  # required: no channel name matched')
+    unmatched = [c for c in table.channels if c not in found.values()]
+    if unmatched:
+        lines.append(f"# not mapped: {', '.join(unmatched)}")
+    return "\n".join(lines) + "\n"
