@@ -22,7 +22,7 @@ from rich.table import Table
 from orbitsr import __version__
 from orbitsr.describe import describe
 from orbitsr.exceptions import OrbitsrError
-from orbitsr.io import open_run, write_text_atomic
+from orbitsr.io import open_run, run_length, write_text_atomic
 from orbitsr.units import QUANTITIES
 
 __all__ = ["main"]
@@ -635,6 +635,126 @@ def convert(
     )
     for note in notes:
         con.print(f"note: {note}")
+
+
+@main.command()
+@click.argument("runs", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option(
+    "--window",
+    "window_s",
+    type=click.FloatRange(min=0, min_open=True),
+    help="Cut each run into windows of this many seconds.",
+)
+@click.option(
+    "--step",
+    "step_s",
+    type=click.FloatRange(min=0, min_open=True),
+    help="Seconds between window starts (default: the window, no overlap).",
+)
+@click.option("--workers", type=click.IntRange(min=1), help="Local processes (default: cores).")
+@click.option(
+    "--scheduler",
+    metavar="ADDRESS",
+    help="Run on an existing Dask scheduler, e.g. tcp://10.0.0.5:8786.",
+)
+@click.option("--engine", default="embedded", show_default=True)
+@click.option(
+    "--json",
+    "json_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Write every row (schema orbitsr.batch/1).",
+)
+@click.option(
+    "--csv",
+    "csv_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Write the trend table (one row per window and component).",
+)
+@REPORT_OPTION
+def batch(
+    runs: tuple[Path, ...],
+    window_s: float | None,
+    step_s: float | None,
+    workers: int | None,
+    scheduler: str | None,
+    engine: str,
+    json_path: Path | None,
+    csv_path: Path | None,
+    report_dir: str | None,
+) -> None:
+    """Discover every run (and every window of a long run) and tabulate the trends.
+
+    Each source's amplitude and phase against time, load, speed and test case.
+    Local processes by default; --scheduler sends the same work to a Dask
+    distributed cluster (pip install 'orbitsr[distributed]'). A run that fails
+    is reported in the summary and does not stop the others. Long runs are
+    read window by window, so memory stays bounded.
+
+    \b
+    Examples:
+        orbitsr batch runs/*.h5 --csv trends.csv
+        orbitsr batch field-24h.h5 --window 600 --workers 2 --json field.json
+    """
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from orbitsr.batch import batch as run_batch
+    from orbitsr.io import write_text_atomic
+
+    columns = (
+        TextColumn("discovering"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        TimeRemainingColumn(),
+    )
+    with Progress(*columns, console=Console(stderr=True), transient=True) as bar:
+        task = bar.add_task("batch", total=None)
+
+        def tick(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        result = run_batch(
+            [str(r) for r in runs],
+            window_s=window_s,
+            step_s=step_s,
+            workers=workers,
+            scheduler=scheduler,
+            engine=engine,
+            progress=tick,
+        )
+    if json_path is not None:
+        result.to_json(json_path)
+    trends = result.trends()
+    if csv_path is not None:
+        write_text_atomic(csv_path, trends.to_csv(index=False))
+    con = _console()
+    table = Table(title="component amplitude by window (µm, larger whirl)", title_justify="left")
+    table.add_column("run / window")
+    comps = list(dict.fromkeys(trends["component"])) if len(trends) else []
+    for c in comps[:8]:
+        table.add_column(escape(c), justify="right")
+    for r in result.rows:
+        label = f"{Path(r['run']).name} #{r['window']} ({r['start_s']:g} s)"
+        if r.get("error"):
+            table.add_row(label, *["-"] * len(comps[:8]))
+            continue
+        cells = []
+        for c in comps[:8]:
+            got = r["components"].get(c)
+            amp = None if got is None else max(got["amplitude_m"], got["backward_amplitude_m"])
+            cells.append("" if amp is None else f"{amp * 1e6:.2f}")
+        table.add_row(label, *cells)
+    con.print(table)
+    con.print(f"{len(result.rows)} tasks in {result.seconds:.1f} s ({result.scheduler})")
+    for r in result.failures:
+        con.print(
+            f"[red]failed[/red] {escape(r['run'])} window {r['window']}: {escape(r['error'])}"
+        )
+    good = [r for r in result.rows if not r.get("error")]
+    if report_dir is not None and good:
+        first = good[0]
+        n, rate = run_length(first["run"])
+        window = (round(first["start_s"] * rate), min(n, round(first["end_s"] * rate)))
+        _write_report(report_dir, open_run(first["run"], window=window), batch=result)
 
 
 @main.command()

@@ -1,7 +1,7 @@
 """Reading and writing run files: the only place orbitsr touches h5py."""
 
 from orbitsr.io.atomic import atomic_path, write_text_atomic
-from orbitsr.io.hdf5 import FORMAT, FORMAT_VERSION, open_run, read_truth, write_run
+from orbitsr.io.hdf5 import FORMAT, FORMAT_VERSION, open_run, read_truth, run_length, write_run
 
 __all__ = [
     "FORMAT",
@@ -9,6 +9,7 @@ __all__ = [
     "atomic_path",
     "open_run",
     "read_truth",
+    "run_length",
     "write_run",
     "write_text_atomic",
 ]

@@ -25,7 +25,7 @@ from orbitsr.io.atomic import atomic_path
 from orbitsr.run import CHANNELS, SOURCES, Gearbox, Run
 from orbitsr.units import QUANTITIES
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "open_run", "read_truth", "write_run"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "open_run", "read_truth", "run_length", "write_run"]
 
 logger = logging.getLogger(__name__)
 
@@ -164,7 +164,9 @@ class _Reader:
         frame = self.attr(group, "frame", "/sun")
         return "carrier" if frame is _MISSING else self.string(frame, "/sun frame")
 
-    def channel(self, f: h5py.File, path: str) -> tuple[np.ndarray, str] | None:
+    def channel(
+        self, f: h5py.File, path: str, window: tuple[int, int] | None = None
+    ) -> tuple[np.ndarray, str] | None:
         spec = CHANNELS[path]
         try:
             obj = f.get(path)
@@ -196,7 +198,7 @@ class _Reader:
         if len(obj.shape) not in spec.ndim:
             return self._shape_error(path, spec.ndim, obj.shape)
         try:
-            raw = obj[()]
+            raw = obj[()] if window is None or len(obj.shape) == 0 else obj[window[0] : window[1]]
         except (OSError, RuntimeError, ValueError) as exc:
             raise self.fail(
                 path, f"cannot be read (the file may be truncated or corrupt): {exc}"
@@ -252,13 +254,46 @@ def _open(path: Path, name: str) -> h5py.File:
         raise RunFileError(name, None, why) from exc
 
 
-def open_run(path: str | os.PathLike[str]) -> Run:
+def _lengths(reader: _Reader, f: h5py.File) -> int:
+    """Every time series' full length, checked equal without reading the data."""
+    lengths: dict[str, int] = {}
+    for path in CHANNELS:
+        obj = f.get(path)
+        if isinstance(obj, h5py.Dataset) and obj.shape:  # a scalar speed has shape ()
+            lengths[path] = int(obj.shape[0])
+    if "/sun/y" not in lengths:
+        reader.channel(f, "/sun/y")  # raises the contract's error for it
+    n = lengths["/sun/y"]
+    for path, length in lengths.items():
+        if length != n:
+            raise reader.fail(
+                path,
+                f"has {length} samples, /sun/y has {n}: "
+                "every time series must have the same length",
+            )
+    return n
+
+
+def run_length(path: str | os.PathLike[str]) -> tuple[int, float]:
+    """(number of samples, sample rate) of a run file, without reading its data."""
+    name = os.fspath(path)
+    reader = _Reader(name)
+    with _open(Path(path), name) as f:
+        root = reader.root(f)
+        return _lengths(reader, f), root["sample_rate_hz"]
+
+
+def open_run(path: str | os.PathLike[str], *, window: tuple[int, int] | None = None) -> Run:
     """Read a run file, check every rule of the contract, convert to SI.
 
     Parameters
     ----------
     path : str or path-like
         The ``run.h5`` file.
+    window : (start, stop), optional
+        Read only samples ``start:stop`` of every time series (for long runs:
+        memory stays bounded). Lengths are checked on the whole file; values
+        (finiteness, ``/time``) on the window read. Time restarts at 0.
 
     Returns
     -------
@@ -280,10 +315,17 @@ def open_run(path: str | os.PathLike[str]) -> Run:
             root = reader.root(f)
             gearbox = reader.gearbox(f)
             frame = reader.sun_frame(f)
+            if window is not None:
+                n = _lengths(reader, f)
+                start, stop = window
+                if not (0 <= start < stop <= n):
+                    raise reader.fail(
+                        None, f"has {n} samples: the window {start}:{stop} is outside it"
+                    )
             data: dict[str, np.ndarray] = {}
             units: dict[str, str] = {}
             for channel in CHANNELS:
-                got = reader.channel(f, channel)
+                got = reader.channel(f, channel, window)
                 if got is not None:
                     data[channel], units[channel] = got
         except (OSError, RuntimeError) as exc:

@@ -122,6 +122,7 @@ def write_report(
     loadshare: LoadShare | None = None,
     comparison: Comparison | None = None,
     gap: Any = None,
+    batch: Any = None,
     command: str | None = None,
     seed: int | None = None,
 ) -> Path:
@@ -132,6 +133,7 @@ def write_report(
         loadshare=loadshare,
         comparison=comparison,
         gap=gap,
+        batch=batch,
         provenance=provenance(run, discovery, command, seed),
     )
     html = render_report(inputs)

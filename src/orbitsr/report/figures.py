@@ -26,6 +26,7 @@ __all__ = [
     "pin_distribution",
     "spectra_panels",
     "time_series",
+    "trend_lines",
     "whirl_panels",
 ]
 
@@ -291,6 +292,29 @@ def gap_bars(causes: list[dict[str, Any]]) -> str:
     ax.set_xlabel("fraction of the relative gap closed")
     ax.set_title("candidate effects")
     ax.legend(fontsize=8)
+    return svg(fig)
+
+
+def trend_lines(trends: Any) -> str:
+    """Each component's amplitude (larger whirl) against window start, one line per run."""
+    fig = figure(9.0, 3.4)
+    ax = fig.subplots()
+    amp = np.maximum(trends["amplitude_m"], trends["backward_amplitude_m"]) * UM
+    for (run, comp), sub in trends.assign(a=amp).groupby(["run", "component"], sort=False):
+        ax.plot(
+            sub["start_s"],
+            sub["a"],
+            "o-",
+            ms=3,
+            lw=1,
+            color=color(comp),
+            label=f"{comp}" if run == trends["run"].iloc[0] else None,
+        )
+    ax.set_yscale("log")
+    ax.set_xlabel("window start (s)")
+    ax.set_ylabel("amplitude (µm)")
+    ax.set_title("component amplitude over time")
+    ax.legend(fontsize=7, ncols=4)
     return svg(fig)
 
 

@@ -42,6 +42,7 @@ class ReportInputs:
     loadshare: LoadShare | None = None
     comparison: Comparison | None = None
     gap: Any = None  # orbitsr.diagnose.GapResult
+    batch: Any = None  # orbitsr.batch.BatchResult
     provenance: dict[str, Any] = field(default_factory=dict)
     _cache: dict[str, Any] = field(default_factory=dict)
 
@@ -301,6 +302,18 @@ def _gap(inp: ReportInputs) -> dict[str, Any] | None:
         "doc": doc,
         "where": doc["where"][:12],
         "figure": figures.gap_bars(doc["causes"]),
+    }
+
+
+@section("batch", "Trends across runs and windows")
+def _batch(inp: ReportInputs) -> dict[str, Any] | None:
+    if inp.batch is None:
+        return None
+    trends = inp.batch.trends()
+    return {
+        "doc": inp.batch.to_dict(),
+        "figure": figures.trend_lines(trends) if len(trends) else "",
+        "failures": inp.batch.failures,
     }
 
 

@@ -1,0 +1,322 @@
+"""Many runs and long runs: discovery of every run (or window), locally or on Dask.
+
+The work is a list of :class:`Task` (a file and a sample window); each is
+done by :func:`run_task`, a plain function of picklable arguments, so the same
+work runs in a local process pool or on an existing Dask distributed cluster
+(``orbitsr[distributed]``) with identical results. Windows are read from the
+file one at a time (``open_run(..., window=...)``), so memory stays bounded
+however long the run.
+
+Phases are referred to each *run's* start (the window's own phase plus q
+times the carrier angle at the window's start), so a phase trend across the
+windows of one run is meaningful.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import os
+import time
+import traceback
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from orbitsr.discover import discover
+from orbitsr.exceptions import OrbitsrError
+from orbitsr.io import open_run, run_length, write_text_atomic
+from orbitsr.kinematics import Kinematics
+
+__all__ = ["BATCH_SCHEMA", "BatchResult", "Task", "batch", "plan", "run_task"]
+
+BATCH_SCHEMA = "orbitsr.batch/1"
+CHUNK = 1 << 20  # samples of speed read at a time when integrating the angle
+Progress = Callable[[int, int], None]
+
+
+@dataclass(frozen=True)
+class Task:
+    """One discovery: samples ``start:stop`` of ``path``."""
+
+    path: str
+    start: int
+    stop: int
+    window: int
+    sample_rate_hz: float
+    theta_start: float  # carrier angle at ``start``, rad, from the run's first sample
+    engine: str = "embedded"
+    max_terms: int = 10
+
+
+def _angle_at(path: str, starts: list[int], n: int) -> list[float]:
+    """Carrier angle at each window start (trapezoids of the speed, read chunk by chunk)."""
+    probe = open_run(path, window=(0, min(n, 2)))
+    fs = probe.sample_rate_hz
+    if probe.constant_speed:
+        w = float(probe["/speed/main_shaft"])
+        return [w * s / fs for s in starts]
+    found: dict[int, float] = {}
+    theta, pos = 0.0, 0  # the angle at sample ``pos``
+    for s in sorted(set(starts)):
+        while pos < s:
+            stop = min(s, pos + CHUNK)
+            speed = open_run(path, window=(pos, stop + 1)).carrier_speed
+            speed = np.where(np.isnan(speed), np.nanmean(speed), speed)
+            theta += float(np.sum(0.5 * (speed[1:] + speed[:-1]))) / fs
+            pos = stop
+        found[s] = theta
+    return [found[s] for s in starts]
+
+
+def plan(
+    paths: Iterable[str | os.PathLike[str]],
+    *,
+    window_s: float | None = None,
+    step_s: float | None = None,
+    engine: str = "embedded",
+    max_terms: int = 10,
+    failed: list[dict[str, Any]] | None = None,
+) -> list[Task]:
+    """The tasks of a batch: every run whole, or every window of it.
+
+    A file that cannot be planned (unreadable, too short) is appended to
+    ``failed`` as a row with its error, if given; otherwise it raises.
+    """
+    if window_s is not None and (window_s <= 0 or (step_s is not None and step_s <= 0)):
+        raise OrbitsrError("--window and --step must be > 0 seconds")
+    tasks = []
+    for p in paths:
+        path = os.fspath(p)
+        try:
+            tasks.extend(_plan_one(path, window_s, step_s, engine, max_terms))
+        except OrbitsrError as exc:
+            if failed is None:
+                raise
+            failed.append(
+                {"run": path, "window": 0, "start_s": 0.0, "end_s": 0.0, "error": str(exc)}
+            )
+    return tasks
+
+
+def _plan_one(
+    path: str, window_s: float | None, step_s: float | None, engine: str, max_terms: int
+) -> list[Task]:
+    n, fs = run_length(path)
+    if window_s is None:
+        starts, size = [0], n
+    else:
+        size = round(window_s * fs)
+        step = round((step_s or window_s) * fs)
+        if size > n:
+            raise OrbitsrError(
+                f"{path} lasts {n / fs:g} s: shorter than the --window of {window_s:g} s"
+            )
+        starts = list(range(0, n - size + 1, step))
+    angles = _angle_at(path, starts, n)
+    return [
+        Task(path, s, s + size, k, fs, a, engine, max_terms)
+        for k, (s, a) in enumerate(zip(starts, angles, strict=True))
+    ]
+
+
+def run_task(task: Task) -> dict[str, Any]:
+    """Discover one task; never raises (a failure is returned as a row)."""
+    row: dict[str, Any] = {
+        "run": task.path,
+        "window": task.window,
+        "start_s": task.start / task.sample_rate_hz,
+        "end_s": task.stop / task.sample_rate_hz,
+    }
+    try:
+        whole = (task.start, task.stop) == (0, run_length(task.path)[0])
+        run = open_run(task.path, window=None if whole else (task.start, task.stop))
+        found = discover(run, engine=task.engine, max_terms=task.max_terms)
+    except OrbitsrError as exc:
+        row["error"] = str(exc)
+        return row
+    except Exception as exc:  # a bug must not stop the other runs; it is reported
+        row["error"] = f"{type(exc).__name__}: {exc} ({traceback.format_exc(limit=2)})"
+        return row
+    kin = Kinematics.from_run(run)
+    comps: dict[str, Any] = {}
+    for k, term in enumerate(found.selected.terms):
+        s = found.stats[k]
+        shift = term.phase(np.array([task.theta_start]), np.array([0.0]))[0]
+        if term.fixed_hz is not None:
+            shift = 2 * math.pi * term.fixed_hz * row["start_s"]
+        key = term.component if term.component not in comps else f"{term.component} ({term.name})"
+        comps[key] = {
+            "frequency_hz": term.frequency_hz(kin),
+            "amplitude_m": abs(s.forward),
+            "phase_rad": float(np.angle(s.forward * np.exp(-1j * shift))),
+            "backward_amplitude_m": abs(s.backward),
+            "backward_phase_rad": float(np.angle(s.backward * np.exp(1j * shift))),
+            "amplitude_se_m": s.forward_se,
+        }
+    row.update(
+        {
+            "test_case": run.test_case,
+            "non_torque_load_kN": run.non_torque_load_kN,
+            "rpm": kin.carrier_rpm,
+            "torque_Nm": float(np.nanmean(run["/loads/torque"]))
+            if "/loads/torque" in run
+            else None,
+            "r2": found.goodness.r2,
+            "noise_m": math.sqrt(found.noise_var / 2),
+            "components": comps,
+            "error": None,
+        }
+    )
+    return row
+
+
+@dataclass
+class BatchResult:
+    """Every task's row (in task order) and a summary of failures."""
+
+    rows: list[dict[str, Any]]
+    seconds: float
+    scheduler: str
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def failures(self) -> list[dict[str, Any]]:
+        return [r for r in self.rows if r.get("error")]
+
+    def trends(self) -> pd.DataFrame:
+        """One row per (task, component): amplitude and phase against time, load, speed."""
+        out = []
+        for r in self.rows:
+            for comp, c in (r.get("components") or {}).items():
+                out.append(
+                    {
+                        "run": r["run"],
+                        "window": r["window"],
+                        "start_s": r["start_s"],
+                        "test_case": r.get("test_case"),
+                        "non_torque_load_kN": r.get("non_torque_load_kN"),
+                        "rpm": r.get("rpm"),
+                        "component": comp,
+                        **c,
+                    }
+                )
+        return pd.DataFrame(out)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "schema": BATCH_SCHEMA,
+            "scheduler": self.scheduler,
+            "seconds": self.seconds,
+            "n_tasks": len(self.rows),
+            "n_failed": len(self.failures),
+            "rows": self.rows,
+            "notes": self.notes,
+        }
+
+    def to_json(self, path: str | Path | None = None) -> str:
+        text = json.dumps(_finite(self.to_dict()), indent=2, allow_nan=False) + "\n"
+        if path is not None:
+            write_text_atomic(path, text)
+        return text
+
+
+def _finite(obj: Any) -> Any:
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def _local(tasks: list[Task], workers: int, progress: Progress | None) -> list[dict[str, Any]]:
+    results: list[dict[str, Any] | None] = [None] * len(tasks)
+    if workers <= 1:
+        for k, t in enumerate(tasks):
+            results[k] = run_task(t)
+            if progress:
+                progress(k + 1, len(tasks))
+        return [r for r in results if r is not None]
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = {pool.submit(run_task, t): k for k, t in enumerate(tasks)}
+        for done, fut in enumerate(as_completed(futures), 1):
+            results[futures[fut]] = fut.result()
+            if progress:
+                progress(done, len(tasks))
+    return [r for r in results if r is not None]
+
+
+def _dask(tasks: list[Task], address: str, progress: Progress | None) -> list[dict[str, Any]]:
+    if importlib.util.find_spec("distributed") is None:
+        raise OrbitsrError(
+            "--scheduler needs Dask distributed: pip install 'orbitsr[distributed]'"
+        )
+    from distributed import Client
+    from distributed import as_completed as dask_completed
+
+    try:
+        client = Client(address, timeout="10s")
+    except (OSError, TimeoutError) as exc:
+        raise OrbitsrError(f"cannot reach the Dask scheduler at {address}: {exc}") from exc
+    try:
+        futures = client.map(run_task, tasks, pure=False)
+        order = {f.key: k for k, f in enumerate(futures)}
+        results: list[dict[str, Any] | None] = [None] * len(tasks)
+        for done, fut in enumerate(dask_completed(futures), 1):
+            results[order[fut.key]] = fut.result()
+            if progress:
+                progress(done, len(tasks))
+    finally:
+        client.close()
+    return [r for r in results if r is not None]
+
+
+def batch(
+    paths: Iterable[str | os.PathLike[str]],
+    *,
+    window_s: float | None = None,
+    step_s: float | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    engine: str = "embedded",
+    max_terms: int = 10,
+    progress: Progress | None = None,
+) -> BatchResult:
+    """Discover every run (or every window of every run) and tabulate the components.
+
+    Parameters
+    ----------
+    paths : run files
+    window_s, step_s : float, optional
+        Cut each run into windows of ``window_s`` seconds every ``step_s``
+        (default: ``window_s``, no overlap).
+    workers : int, optional
+        Local processes; default the number of cores.
+    scheduler : str, optional
+        ``tcp://HOST:PORT`` of an existing Dask distributed scheduler.
+    progress : callable(done, total), optional
+    """
+    start = time.perf_counter()
+    failed: list[dict[str, Any]] = []
+    tasks = plan(
+        paths, window_s=window_s, step_s=step_s, engine=engine, max_terms=max_terms, failed=failed
+    )
+    if scheduler:
+        rows, where = _dask(tasks, scheduler, progress), f"dask {scheduler}"
+    else:
+        n = workers or os.cpu_count() or 1
+        rows, where = _local(tasks, n, progress), f"local, {n} worker(s)"
+    result = BatchResult(rows=rows + failed, seconds=time.perf_counter() - start, scheduler=where)
+    if result.failures:
+        result.notes.append(
+            f"{len(result.failures)} of {len(rows)} tasks failed; see their 'error'"
+        )
+    return result
