@@ -55,7 +55,7 @@ def full_report(tmp_path_factory):
 def test_every_section_is_rendered(full_report):
     html = full_report[0].read_text()
     for s in SECTIONS:
-        if s.name != "gap":  # needs a simulated run: tests/test_gap.py
+        if s.name not in ("gap", "batch"):  # tests/test_gap.py, tests/test_batch.py
             assert f'<section id="{s.name}">' in html, s.name
     assert "<math" in html  # the equation is typeset, no script needed
     assert html.count("<svg") >= 10

@@ -237,6 +237,13 @@ def _finite(obj: Any) -> Any:
     return obj
 
 
+def _one_thread() -> None:
+    """Each worker process uses one BLAS thread: N workers on N cores, not N²."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)
+
+
 def _local(tasks: list[Task], workers: int, progress: Progress | None) -> list[dict[str, Any]]:
     results: list[dict[str, Any] | None] = [None] * len(tasks)
     if workers <= 1:
@@ -245,7 +252,7 @@ def _local(tasks: list[Task], workers: int, progress: Progress | None) -> list[d
             if progress:
                 progress(k + 1, len(tasks))
         return [r for r in results if r is not None]
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    with ProcessPoolExecutor(max_workers=workers, initializer=_one_thread) as pool:
         futures = {pool.submit(run_task, t): k for k, t in enumerate(tasks)}
         for done, fut in enumerate(as_completed(futures), 1):
             results[futures[fut]] = fut.result()

@@ -46,11 +46,26 @@ class _Group(click.Group):
     def invoke(self, ctx: click.Context) -> Any:
         try:
             return super().invoke(ctx)
+        except (click.exceptions.Exit, click.exceptions.Abort, click.ClickException):
+            raise
         except OrbitsrError as exc:
-            if ctx.find_root().params.get("debug"):
-                traceback.print_exc()
-            click.echo(f"Error: {exc}", err=True)
-            ctx.exit(EXIT_ERROR)
+            self._fail(ctx, str(exc))
+        except MemoryError:
+            self._fail(ctx, "out of memory: read long runs in windows (orbitsr batch --window S)")
+        except Exception as exc:
+            self._fail(
+                ctx,
+                f"unexpected {type(exc).__name__}: {exc}. This is a bug in orbitsr or an input "
+                "it does not recognise as invalid; run with --debug for the traceback and "
+                "please report it",
+            )
+
+    @staticmethod
+    def _fail(ctx: click.Context, message: str) -> None:
+        if ctx.find_root().params.get("debug"):
+            traceback.print_exc()
+        click.echo(f"Error: {' '.join(message.split())}", err=True)
+        ctx.exit(EXIT_ERROR)
 
 
 def _console() -> Console:
@@ -190,6 +205,13 @@ def _render_inspect(info: dict[str, Any]) -> None:
     type=click.FloatRange(min=0, min_open=True),
     help="Wall-time budget in seconds for engines that take one (pysr, operon).",
 )
+@click.option(
+    "--max-seconds",
+    type=click.FloatRange(min=0, min_open=True),
+    default=4 * 3600.0,
+    show_default=True,
+    help="Refuse longer runs (discover them in windows with orbitsr batch).",
+)
 @REPORT_OPTION
 def discover(
     run: Path,
@@ -198,6 +220,7 @@ def discover(
     max_terms: int,
     seed: int,
     budget: float | None,
+    max_seconds: float,
     report_dir: str | None,
 ) -> None:
     """Find the equation of the sun's orbit in RUN and check it against the paper.
@@ -217,6 +240,12 @@ def discover(
     """
     from orbitsr.discover import discover as run_discovery
 
+    n, rate = run_length(run)
+    if n / rate > max_seconds:
+        raise OrbitsrError(
+            f"{run} lasts {n / rate:g} s, more than --max-seconds {max_seconds:g}: discover it "
+            f"in windows with `orbitsr batch {run} --window 600`, or raise --max-seconds"
+        )
     loaded = open_run(run)
     with Console(stderr=True).status(f"discovering {run} with {engine}", spinner="dots"):
         result = run_discovery(
@@ -750,6 +779,8 @@ def batch(
             f"[red]failed[/red] {escape(r['run'])} window {r['window']}: {escape(r['error'])}"
         )
     good = [r for r in result.rows if not r.get("error")]
+    if not good:
+        raise OrbitsrError(f"every run failed; the first: {result.rows[0]['error']}")
     if report_dir is not None and good:
         first = good[0]
         n, rate = run_length(first["run"])

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from orbitsr.discover import Discovery, discover, orbit_data
-from orbitsr.exceptions import OrbitsrError
+from orbitsr.exceptions import CompareError
 from orbitsr.io import write_text_atomic
 from orbitsr.kinematics import Kinematics
 from orbitsr.library.base import Term
@@ -33,10 +33,6 @@ from orbitsr.search.linear import fit
 __all__ = ["COMPARE_SCHEMA", "CompareError", "Comparison", "compare"]
 
 COMPARE_SCHEMA = "orbitsr.compare/1"
-
-
-class CompareError(OrbitsrError):
-    """Runs that cannot be compared."""
 
 
 def _label(run: Run) -> str:

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from orbitsr.exceptions import OrbitsrError
+from orbitsr.exceptions import DiscoverError
 from orbitsr.io import write_text_atomic
 from orbitsr.kinematics import Kinematics
 from orbitsr.library.base import RegressorLibrary, Term
@@ -48,10 +48,6 @@ DISCOVER_SCHEMA = "orbitsr.discover/1"
 # Two lines are separable when the run holds this many beats of their difference.
 RESOLUTION_CYCLES = 1.5
 MIN_RPM = 0.1
-
-
-class DiscoverError(OrbitsrError):
-    """A run that discovery cannot work on (too short, not turning, no data)."""
 
 
 @dataclass

@@ -11,8 +11,14 @@ import difflib
 from collections.abc import Iterable
 
 __all__ = [
+    "CaseError",
+    "CompareError",
+    "ConvertError",
+    "DiscoverError",
+    "GapError",
     "GearboxError",
     "KinematicsError",
+    "LoadShareError",
     "OrbitsrError",
     "RunFileError",
     "did_you_mean",
@@ -52,6 +58,30 @@ class GearboxError(OrbitsrError, ValueError):
 
 class KinematicsError(OrbitsrError, ValueError):
     """Kinematic quantities cannot be derived (no usable speed, ...)."""
+
+
+class CompareError(OrbitsrError):
+    """Runs that cannot be compared (another gearbox, sample rate, ...)."""
+
+
+class CaseError(OrbitsrError):
+    """A simulation case that does not exist or does not parse."""
+
+
+class DiscoverError(OrbitsrError):
+    """A run that discovery cannot work on (too short, not turning, no data)."""
+
+
+class ConvertError(OrbitsrError):
+    """A source file or map that cannot be converted to a run file."""
+
+
+class GapError(OrbitsrError):
+    """Runs that cannot be compared for a gap diagnosis."""
+
+
+class LoadShareError(OrbitsrError):
+    """A run whose bearing gauges cannot give a load share."""
 
 
 def did_you_mean(received: str, choices: Iterable[str]) -> str:

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from orbitsr.exceptions import OrbitsrError
+from orbitsr.exceptions import LoadShareError
 from orbitsr.io import write_text_atomic
 from orbitsr.kinematics import Kinematics
 from orbitsr.run import Run
@@ -27,10 +27,6 @@ from orbitsr.run import Run
 __all__ = ["LOADSHARE_SCHEMA", "LoadShare", "LoadShareError", "load_share", "row_names"]
 
 LOADSHARE_SCHEMA = "orbitsr.loadshare/1"
-
-
-class LoadShareError(OrbitsrError):
-    """A run whose bearing gauges cannot give a load share."""
 
 
 def row_names(n_rows: int) -> list[str]:

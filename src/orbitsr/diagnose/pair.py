@@ -15,7 +15,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from orbitsr.discover import discover, orbit_data
-from orbitsr.exceptions import OrbitsrError
+from orbitsr.exceptions import GapError
 from orbitsr.kinematics import Kinematics
 from orbitsr.library.base import Term
 from orbitsr.loadshare import load_share
@@ -25,10 +25,6 @@ from orbitsr.search.linear import Data, fit
 __all__ = ["GapError", "Pair", "Phasors", "check_pair", "decompose", "split_in_time"]
 
 SPEED_TOLERANCE = 0.01
-
-
-class GapError(OrbitsrError):
-    """Runs that cannot be compared for a gap diagnosis."""
 
 
 Phasors = dict[str, tuple[complex, complex]]

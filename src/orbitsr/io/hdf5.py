@@ -32,6 +32,8 @@ logger = logging.getLogger(__name__)
 FORMAT = "orbitsr-run"
 FORMAT_VERSION = 1
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+# more than this is not read at once (a file can claim any length at no cost)
+MAX_READ_BYTES = int(os.environ.get("ORBITSR_MAX_READ_BYTES", 4 * 2**30))
 _MISSING = object()
 
 
@@ -274,6 +276,24 @@ def _lengths(reader: _Reader, f: h5py.File) -> int:
     return n
 
 
+def _check_size(reader: _Reader, f: h5py.File, window: tuple[int, int] | None) -> None:
+    """Refuse to read more than MAX_READ_BYTES, before reading anything."""
+    total = 0
+    for path in CHANNELS:
+        obj = f.get(path)
+        if isinstance(obj, h5py.Dataset) and obj.shape:
+            per_sample = int(np.prod(obj.shape[1:], dtype=np.int64)) * 8
+            rows = obj.shape[0] if window is None else max(0, window[1] - window[0])
+            total += per_sample * int(rows)
+    if total > MAX_READ_BYTES:
+        raise reader.fail(
+            None,
+            f"holds {total / 2**30:.1f} GiB of samples, more than orbitsr reads at once "
+            f"({MAX_READ_BYTES / 2**30:.0f} GiB): read it in windows "
+            "(orbitsr batch RUN --window 600, or open_run(path, window=(start, stop)))",
+        )
+
+
 def run_length(path: str | os.PathLike[str]) -> tuple[int, float]:
     """(number of samples, sample rate) of a run file, without reading its data."""
     name = os.fspath(path)
@@ -315,6 +335,7 @@ def open_run(path: str | os.PathLike[str], *, window: tuple[int, int] | None = N
             root = reader.root(f)
             gearbox = reader.gearbox(f)
             frame = reader.sun_frame(f)
+            _check_size(reader, f, window)
             if window is not None:
                 n = _lengths(reader, f)
                 start, stop = window

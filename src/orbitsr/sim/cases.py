@@ -15,7 +15,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from orbitsr.exceptions import OrbitsrError, did_you_mean
+from orbitsr.exceptions import CaseError, did_you_mean
 from orbitsr.sim.model import Case, GearboxSpec, Operating, Sensors, StageSpec
 from orbitsr.sim.sources import SOURCES
 from orbitsr.sim.structure import Structure
@@ -30,10 +30,6 @@ _SECTIONS: dict[str, type] = {
     "structure": Structure,
 }
 _TOP = {"extends", "description", "source", "test_case", "seconds", "seed", "sources"}
-
-
-class CaseError(OrbitsrError):
-    """A simulation case that does not exist or does not parse."""
 
 
 def _builtin() -> dict[str, Any]:

@@ -7,13 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
-from orbitsr.exceptions import OrbitsrError, did_you_mean
+from orbitsr.exceptions import ConvertError, did_you_mean
 
 __all__ = ["ConvertError", "SourceTable"]
-
-
-class ConvertError(OrbitsrError):
-    """A source file or map that cannot be converted to a run file."""
 
 
 class SourceTable(abc.ABC):
