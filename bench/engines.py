@@ -14,19 +14,15 @@ ratio printed (target: Operon's first full recovery ≥ 100× slower).
 from __future__ import annotations
 
 import argparse
-import re
 import statistics
 import time
-from pathlib import Path
 
 import numpy as np
+from _docs import update_section
 
 from orbitsr.discover import discover
 from orbitsr.search import ENGINES, EmbeddedSearch, OperonSearch, engines
 from orbitsr.sim import load_case, simulate
-
-DOCS = Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md"
-BEGIN, END = "<!-- engines:begin -->", "<!-- engines:end -->"
 
 
 def runs(seconds: float):
@@ -114,7 +110,6 @@ def main() -> None:
     )
     body = "\n".join(
         [
-            BEGIN,
             "## Search engines (`bench/engines.py`)",
             "",
             f"Measured {time.strftime('%Y-%m-%d')} on this machine (2 cores); runs: `grc-rated`, "
@@ -125,15 +120,9 @@ def main() -> None:
             "",
             *table,
             *lines_out,
-            END,
         ]
     )
-    text = DOCS.read_text() if DOCS.exists() else "# Benchmarks\n"
-    if BEGIN in text:
-        text = re.sub(re.escape(BEGIN) + ".*?" + re.escape(END), body, text, flags=re.S)
-    else:
-        text = text.rstrip() + "\n\n" + body + "\n"
-    DOCS.write_text(text)
+    update_section("engines", body)
     print(body)
 
 

@@ -16,19 +16,16 @@ Targets (issue 8): first in ≥ 95 % of cases; median held-out shrink ≥ 80 %.
 from __future__ import annotations
 
 import argparse
-import re
 import statistics
 import time
-from pathlib import Path
 
 import numpy as np
+from _docs import update_section
 
 from orbitsr import Kinematics
 from orbitsr.diagnose import EFFECTS, gap
 from orbitsr.sim import load_case, simulate
 
-DOCS = Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md"
-BEGIN, END = "<!-- gap:begin -->", "<!-- gap:end -->"
 HELDOUT_RPM = 14.7
 
 
@@ -128,7 +125,6 @@ def main() -> None:
     )
     body = "\n".join(
         [
-            BEGIN,
             "## Gap diagnosis (`bench/gap.py`)",
             "",
             f"Measured {time.strftime('%Y-%m-%d')} on this machine: {n} cases "
@@ -140,15 +136,9 @@ def main() -> None:
             summary,
             "",
             *table,
-            END,
         ]
     )
-    text = DOCS.read_text() if DOCS.exists() else "# Benchmarks\n"
-    if BEGIN in text:
-        text = re.sub(re.escape(BEGIN) + ".*?" + re.escape(END), body, text, flags=re.S)
-    else:
-        text = text.rstrip() + "\n\n" + body + "\n"
-    DOCS.write_text(text)
+    update_section("gap", body)
     print(summary)
 
 

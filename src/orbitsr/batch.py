@@ -15,7 +15,6 @@ windows of one run is meaningful.
 from __future__ import annotations
 
 import importlib.util
-import json
 import math
 import os
 import time
@@ -31,7 +30,8 @@ import pandas as pd
 
 from orbitsr.discover import discover
 from orbitsr.exceptions import OrbitsrError
-from orbitsr.io import open_run, run_length, write_text_atomic
+from orbitsr.io import open_run, run_length
+from orbitsr.io.jsonout import dump_json
 from orbitsr.kinematics import Kinematics
 
 __all__ = ["BATCH_SCHEMA", "BatchResult", "Task", "batch", "plan", "run_task"]
@@ -221,20 +221,7 @@ class BatchResult:
         }
 
     def to_json(self, path: str | Path | None = None) -> str:
-        text = json.dumps(_finite(self.to_dict()), indent=2, allow_nan=False) + "\n"
-        if path is not None:
-            write_text_atomic(path, text)
-        return text
-
-
-def _finite(obj: Any) -> Any:
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_finite(v) for v in obj]
-    return obj
+        return dump_json(self.to_dict(), path)
 
 
 def _one_thread() -> None:

@@ -7,7 +7,6 @@ stderr and exit code 2 (``--debug`` shows the traceback instead).
 
 from __future__ import annotations
 
-import json
 import logging
 import sys
 import traceback
@@ -23,6 +22,7 @@ from orbitsr import __version__
 from orbitsr.describe import describe
 from orbitsr.exceptions import OrbitsrError
 from orbitsr.io import open_run, run_length, write_text_atomic
+from orbitsr.io.jsonout import dump_json
 from orbitsr.units import QUANTITIES
 
 __all__ = ["main"]
@@ -73,7 +73,7 @@ def _console() -> Console:
 
 
 def _write_json(path: Path, payload: dict[str, Any]) -> None:
-    write_text_atomic(path, json.dumps(payload, indent=2, allow_nan=False) + "\n")
+    dump_json(payload, path)
 
 
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
@@ -727,7 +727,6 @@ def batch(
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
     from orbitsr.batch import batch as run_batch
-    from orbitsr.io import write_text_atomic
 
     columns = (
         TextColumn("discovering"),

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -25,6 +24,7 @@ from typing import Any
 from orbitsr.discover import Discovery, discover, orbit_data
 from orbitsr.exceptions import CompareError
 from orbitsr.io import write_text_atomic
+from orbitsr.io.jsonout import dump_json
 from orbitsr.kinematics import Kinematics
 from orbitsr.library.base import Term
 from orbitsr.run import Run
@@ -44,12 +44,12 @@ def _label(run: Run) -> str:
 
 
 def _check_compatible(base: Run, other: Run) -> None:
-    if base.gearbox != other.gearbox:
-        a, b = base.gearbox.to_dict(), other.gearbox.to_dict()
-        field = next(k for k in a if a[k] != b[k])
+    diff = base.gearbox.difference(other.gearbox)
+    if diff is not None:
+        field, mine, theirs = diff
         raise CompareError(
             f"{other.name} is another gearbox than {base.name}: /gearbox {field} is "
-            f"{b[field]} there and {a[field]} in the baseline"
+            f"{theirs} there and {mine} in the baseline"
         )
     if base.sample_rate_hz != other.sample_rate_hz:
         raise CompareError(
@@ -71,10 +71,7 @@ class Comparison:
         return {"schema": COMPARE_SCHEMA, "baseline": self.baseline, "runs": self.runs}
 
     def to_json(self, path: str | Path | None = None) -> str:
-        text = json.dumps(_finite(self.to_dict()), indent=2, allow_nan=False) + "\n"
-        if path is not None:
-            write_text_atomic(path, text)
-        return text
+        return dump_json(self.to_dict(), path)
 
     def to_csv(self, path: str | Path | None = None) -> str:
         """One row per run and component: amplitude (m), its SE and % change."""
@@ -109,16 +106,6 @@ class Comparison:
         if path is not None:
             write_text_atomic(path, text)
         return text
-
-
-def _finite(obj: Any) -> Any:
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_finite(v) for v in obj]
-    return obj
 
 
 def _keys(terms: Sequence[Term]) -> list[str]:

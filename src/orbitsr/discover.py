@@ -8,7 +8,6 @@ ablation, standard errors and the check against the paper's Eqs. 4–5.
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import time
@@ -20,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from orbitsr.exceptions import DiscoverError
-from orbitsr.io import write_text_atomic
+from orbitsr.io.jsonout import dump_json
 from orbitsr.kinematics import Kinematics
 from orbitsr.library.base import RegressorLibrary, Term
 from orbitsr.library.kinematic import PAPER_COMPONENTS, KinematicLibrary, component_label
@@ -198,21 +197,7 @@ class Discovery:
 
     def to_json(self, path: str | Path | None = None) -> str:
         """The JSON document; written atomically to ``path`` if given."""
-        text = json.dumps(_finite(self.to_dict()), indent=2, allow_nan=False) + "\n"
-        if path is not None:
-            write_text_atomic(path, text)
-        return text
-
-
-def _finite(obj: Any) -> Any:
-    """Replace non-finite floats (JSON has none) by None."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_finite(v) for v in obj]
-    return obj
+        return dump_json(self.to_dict(), path)
 
 
 def nearest_source(kin: Kinematics, frequency_hz: float, max_harmonic: int = 8) -> dict[str, Any]:

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from orbitsr.exceptions import LoadShareError
-from orbitsr.io import write_text_atomic
+from orbitsr.io.jsonout import dump_json
 from orbitsr.kinematics import Kinematics
 from orbitsr.run import Run
 
@@ -122,12 +122,7 @@ class LoadShare:
 
     def to_json(self, path: str | Path | None = None) -> str:
         """The JSON document; written atomically to ``path`` if given."""
-        import json
-
-        text = json.dumps(self.to_dict(), indent=2, allow_nan=False) + "\n"
-        if path is not None:
-            write_text_atomic(path, text)
-        return text
+        return dump_json(self.to_dict(), path)
 
 
 def load_share(run: Run) -> LoadShare:

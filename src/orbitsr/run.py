@@ -164,6 +164,11 @@ class Gearbox:
         """Planet positions φ_i in radians."""
         return np.radians(np.asarray(self.planet_angles_deg, dtype=float))
 
+    def difference(self, other: Gearbox) -> tuple[str, Any, Any] | None:
+        """The first attribute that differs: (name, value here, value there), or None."""
+        a, b = self.to_dict(), other.to_dict()
+        return next(((k, a[k], b[k]) for k in a if a[k] != b[k]), None)
+
     def to_dict(self) -> dict[str, Any]:
         """The ``/gearbox`` attributes as plain Python values."""
         return {

@@ -22,7 +22,6 @@ closed. The absolute RMS orbit gap (m) is reported alongside.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,7 +39,7 @@ from orbitsr.diagnose.pair import (
     terms_of,
 )
 from orbitsr.discover import discover
-from orbitsr.io import write_text_atomic
+from orbitsr.io.jsonout import dump_json
 from orbitsr.run import Run
 
 __all__ = ["GAP_SCHEMA", "GapResult", "gap"]
@@ -88,24 +87,7 @@ class GapResult:
         }
 
     def to_json(self, path: str | Path | None = None) -> str:
-        text = json.dumps(_plain(self.to_dict()), indent=2, allow_nan=False) + "\n"
-        if path is not None:
-            write_text_atomic(path, text)
-        return text
-
-
-def _plain(obj: Any) -> Any:
-    if isinstance(obj, complex):
-        return {"amplitude": abs(obj), "phase_rad": math.atan2(obj.imag, obj.real)}
-    if isinstance(obj, np.generic):
-        return _plain(obj.item())
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _plain(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_plain(v) for v in obj]
-    return obj
+        return dump_json(self.to_dict(), path)
 
 
 def _where(pair: Pair) -> list[dict[str, Any]]:

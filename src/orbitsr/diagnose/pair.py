@@ -76,12 +76,12 @@ class Pair:
 
 def check_pair(measured: Run, simulated: Run) -> None:
     """Refuse runs of different gearboxes, sample rates or speeds (beyond 1 %)."""
-    if measured.gearbox != simulated.gearbox:
-        a, b = measured.gearbox.to_dict(), simulated.gearbox.to_dict()
-        key = next(k for k in a if a[k] != b[k])
+    diff = measured.gearbox.difference(simulated.gearbox)
+    if diff is not None:
+        key, mine, theirs = diff
         raise GapError(
             f"{simulated.name} models another gearbox than {measured.name}: /gearbox {key} "
-            f"is {b[key]} there and {a[key]} in the measurement"
+            f"is {theirs} there and {mine} in the measurement"
         )
     if measured.sample_rate_hz != simulated.sample_rate_hz:
         raise GapError(
