@@ -20,7 +20,7 @@ from orbitsr.io import write_run
 from tests.conftest import RPM, known_run
 
 
-def refused(path: Path, *fragments: str) -> str:
+def check_refused(path: Path, *fragments: str) -> str:
     with pytest.raises(RunFileError) as info:
         open_run(path)
     msg = str(info.value)
@@ -219,7 +219,7 @@ def test_single_precision_data_is_accepted(raw_run_file):
 
 @pytest.mark.parametrize("key", ["format", "format_version", "sample_rate_hz"])
 def test_required_root_attribute_missing(raw_run_file, key):
-    refused(
+    check_refused(
         raw_run_file(lambda f: f.attrs.__delitem__(key)),
         key,
         "required" if key == "sample_rate_hz" else key,
@@ -227,7 +227,7 @@ def test_required_root_attribute_missing(raw_run_file, key):
 
 
 def test_wrong_format_string(raw_run_file):
-    refused(
+    check_refused(
         raw_run_file(lambda f: f.attrs.__setitem__("format", "orbit-run")),
         "format",
         "'orbitsr-run'",
@@ -235,7 +235,7 @@ def test_wrong_format_string(raw_run_file):
 
 
 def test_unsupported_format_version(raw_run_file):
-    refused(
+    check_refused(
         raw_run_file(lambda f: f.attrs.__setitem__("format_version", 2)),
         "format_version",
         "version 1",
@@ -243,7 +243,7 @@ def test_unsupported_format_version(raw_run_file):
 
 
 def test_format_version_must_be_an_integer(raw_run_file):
-    refused(
+    check_refused(
         raw_run_file(lambda f: f.attrs.__setitem__("format_version", 1.5)),
         "format_version",
         "integer",
@@ -252,11 +252,13 @@ def test_format_version_must_be_an_integer(raw_run_file):
 
 @pytest.mark.parametrize("value", [0.0, -100.0, float("nan"), float("inf")])
 def test_sample_rate_must_be_positive_and_finite(raw_run_file, value):
-    refused(raw_run_file(lambda f: f.attrs.__setitem__("sample_rate_hz", value)), "sample_rate_hz")
+    check_refused(
+        raw_run_file(lambda f: f.attrs.__setitem__("sample_rate_hz", value)), "sample_rate_hz"
+    )
 
 
 def test_sample_rate_must_be_a_number(raw_run_file):
-    refused(
+    check_refused(
         raw_run_file(lambda f: f.attrs.__setitem__("sample_rate_hz", "100 Hz")),
         "sample_rate_hz",
         "real number",
@@ -264,12 +266,14 @@ def test_sample_rate_must_be_a_number(raw_run_file):
 
 
 def test_source_must_be_one_of_the_listed(raw_run_file):
-    msg = refused(raw_run_file(lambda f: f.attrs.__setitem__("source", "simulation")), "source")
+    msg = check_refused(
+        raw_run_file(lambda f: f.attrs.__setitem__("source", "simulation")), "source"
+    )
     assert "Did you mean 'simulated'?" in msg
 
 
 def test_non_torque_load_must_be_a_number(raw_run_file):
-    refused(
+    check_refused(
         raw_run_file(lambda f: f.attrs.__setitem__("non_torque_load_kN", "200")),
         "non_torque_load_kN",
         "real number",
@@ -277,7 +281,7 @@ def test_non_torque_load_must_be_a_number(raw_run_file):
 
 
 def test_invalid_utf8_string(raw_run_file):
-    refused(
+    check_refused(
         raw_run_file(lambda f: f.attrs.__setitem__("test_case", np.bytes_(b"\xff\xfe"))),
         "test_case",
         "UTF-8",
@@ -288,7 +292,7 @@ def test_invalid_utf8_string(raw_run_file):
 
 
 def test_gearbox_group_missing(raw_run_file):
-    refused(raw_run_file(lambda f: f.__delitem__("gearbox")), "/gearbox", "missing")
+    check_refused(raw_run_file(lambda f: f.__delitem__("gearbox")), "/gearbox", "missing")
 
 
 def test_gearbox_empty_group(raw_run_file):
@@ -296,18 +300,20 @@ def test_gearbox_empty_group(raw_run_file):
         del f["gearbox"]
         f.create_group("gearbox")
 
-    refused(raw_run_file(mutate), "/gearbox", "ring_teeth")
+    check_refused(raw_run_file(mutate), "/gearbox", "ring_teeth")
 
 
 @pytest.mark.parametrize(
     "key", ["ring_teeth", "planet_teeth", "sun_teeth", "n_planets", "pressure_angle_deg"]
 )
 def test_gearbox_required_attribute_missing(raw_run_file, key):
-    refused(raw_run_file(lambda f: f["gearbox"].attrs.__delitem__(key)), "/gearbox", f"'{key}'")
+    check_refused(
+        raw_run_file(lambda f: f["gearbox"].attrs.__delitem__(key)), "/gearbox", f"'{key}'"
+    )
 
 
 def test_tooth_count_must_be_an_integer(raw_run_file):
-    refused(
+    check_refused(
         raw_run_file(lambda f: f["gearbox"].attrs.__setitem__("ring_teeth", 99.0)),
         "/gearbox/ring_teeth",
         "integer",
@@ -315,7 +321,7 @@ def test_tooth_count_must_be_an_integer(raw_run_file):
 
 
 def test_teeth_that_cannot_mesh_are_refused(raw_run_file):
-    msg = refused(
+    msg = check_refused(
         raw_run_file(lambda f: f["gearbox"].attrs.__setitem__("ring_teeth", 100)),
         "/gearbox",
         "mesh",
@@ -325,7 +331,7 @@ def test_teeth_that_cannot_mesh_are_refused(raw_run_file):
 
 @pytest.mark.parametrize("alpha", [0.0, 90.0, -20.0])
 def test_pressure_angle_must_be_between_0_and_90(raw_run_file, alpha):
-    refused(
+    check_refused(
         raw_run_file(lambda f: f["gearbox"].attrs.__setitem__("pressure_angle_deg", alpha)),
         "/gearbox",
         "pressure_angle_deg",
@@ -333,7 +339,7 @@ def test_pressure_angle_must_be_between_0_and_90(raw_run_file, alpha):
 
 
 def test_planet_angles_need_one_per_planet(raw_run_file):
-    refused(
+    check_refused(
         raw_run_file(lambda f: f["gearbox"].attrs.__setitem__("planet_angles_deg", [0.0, 120.0])),
         "/gearbox",
         "planet_angles_deg",
@@ -342,12 +348,12 @@ def test_planet_angles_need_one_per_planet(raw_run_file):
 
 
 def test_planet_names_need_one_per_planet_and_unique(raw_run_file):
-    refused(
+    check_refused(
         raw_run_file(lambda f: f["gearbox"].attrs.__setitem__("planet_names", ["A", "B"])),
         "/gearbox",
         "planet_names",
     )
-    refused(
+    check_refused(
         raw_run_file(
             lambda f: f["gearbox"].attrs.__setitem__("planet_names", ["A", "A", "B"]),
             name="dup.h5",
@@ -362,7 +368,7 @@ def test_planet_names_need_one_per_planet_and_unique(raw_run_file):
 
 @pytest.mark.parametrize("path", ["/sun/y", "/sun/z", "/speed/main_shaft"])
 def test_required_dataset_missing(raw_run_file, path):
-    refused(raw_run_file(lambda f: f.__delitem__(path)), path, "missing")
+    check_refused(raw_run_file(lambda f: f.__delitem__(path)), path, "missing")
 
 
 def test_empty_sun_group(raw_run_file):
@@ -370,7 +376,7 @@ def test_empty_sun_group(raw_run_file):
         del f["sun"]
         f.create_group("sun")
 
-    refused(raw_run_file(mutate), "/sun/y", "missing")
+    check_refused(raw_run_file(mutate), "/sun/y", "missing")
 
 
 def test_dataset_that_is_a_group(raw_run_file):
@@ -378,7 +384,7 @@ def test_dataset_that_is_a_group(raw_run_file):
         del f["sun/y"]
         f.create_group("sun/y")
 
-    refused(raw_run_file(mutate), "/sun/y", "expected a dataset")
+    check_refused(raw_run_file(mutate), "/sun/y", "expected a dataset")
 
 
 def test_time_series_of_different_lengths(raw_run_file):
@@ -387,7 +393,7 @@ def test_time_series_of_different_lengths(raw_run_file):
         f["sun/z"] = np.zeros(199)
 
     path = raw_run_file(mutate)
-    msg = refused(
+    msg = check_refused(
         path, "/sun/z has 199 samples, /sun/y has 200: every time series must have the same length"
     )
     rule = "every time series must have the same length"
@@ -405,12 +411,12 @@ def test_every_time_series_shares_the_length(raw_run_file, path):
             del f[path]
         f[path] = np.ones(shape)
 
-    refused(raw_run_file(mutate), path, "150 samples", "same length")
+    check_refused(raw_run_file(mutate), path, "150 samples", "same length")
 
 
 @pytest.mark.parametrize("n", [0, 1])
 def test_time_series_need_at_least_two_samples(raw_run_file, n):
-    refused(raw_run_file(n=n), "/sun/y", "at least 2")
+    check_refused(raw_run_file(n=n), "/sun/y", "at least 2")
 
 
 def test_time_series_must_be_one_dimensional(raw_run_file):
@@ -418,7 +424,7 @@ def test_time_series_must_be_one_dimensional(raw_run_file):
         del f["sun/y"]
         f["sun/y"] = np.zeros((200, 1))
 
-    refused(raw_run_file(mutate), "/sun/y", "shape (200, 1)", "1-D")
+    check_refused(raw_run_file(mutate), "/sun/y", "shape (200, 1)", "1-D")
 
 
 def test_speed_may_be_scalar_but_not_2d(raw_run_file):
@@ -426,7 +432,7 @@ def test_speed_may_be_scalar_but_not_2d(raw_run_file):
         del f["speed/main_shaft"]
         f["speed/main_shaft"] = np.full((200, 2), 22.1)
 
-    refused(raw_run_file(mutate), "/speed/main_shaft", "scalar")
+    check_refused(raw_run_file(mutate), "/speed/main_shaft", "scalar")
 
 
 @pytest.mark.parametrize("dtype", [np.int32, np.int64, np.uint16, np.bool_])
@@ -435,7 +441,7 @@ def test_integer_dtype_is_refused(raw_run_file, dtype):
         del f["sun/y"]
         f["sun/y"] = np.zeros(200, dtype=dtype)
 
-    refused(raw_run_file(mutate), "/sun/y", "dtype", "floating-point")
+    check_refused(raw_run_file(mutate), "/sun/y", "dtype", "floating-point")
 
 
 def test_complex_values_are_refused(raw_run_file):
@@ -443,7 +449,7 @@ def test_complex_values_are_refused(raw_run_file):
         del f["sun/z"]
         f["sun/z"] = np.zeros(200, dtype=np.complex128)
 
-    refused(raw_run_file(mutate), "/sun/z", "complex")
+    check_refused(raw_run_file(mutate), "/sun/z", "complex")
 
 
 def test_string_dataset_is_refused(raw_run_file):
@@ -451,7 +457,7 @@ def test_string_dataset_is_refused(raw_run_file):
         del f["sun/z"]
         f["sun/z"] = np.array(["a"] * 200, dtype="S1")
 
-    refused(raw_run_file(mutate), "/sun/z", "dtype")
+    check_refused(raw_run_file(mutate), "/sun/z", "dtype")
 
 
 @pytest.mark.parametrize(("path", "value"), [("sun/y", np.inf), ("speed/main_shaft", -np.inf)])
@@ -461,7 +467,7 @@ def test_inf_is_an_error(raw_run_file, path, value):
         data[17] = value
         f[path][...] = data
 
-    refused(raw_run_file(mutate), f"/{path}", "Inf", "index 17")
+    check_refused(raw_run_file(mutate), f"/{path}", "Inf", "index 17")
 
 
 def test_nan_scalar_speed_is_refused(raw_run_file):
@@ -469,7 +475,7 @@ def test_nan_scalar_speed_is_refused(raw_run_file):
         del f["speed/main_shaft"]
         f["speed/main_shaft"] = np.nan
 
-    refused(raw_run_file(mutate), "/speed/main_shaft", "NaN")
+    check_refused(raw_run_file(mutate), "/speed/main_shaft", "NaN")
 
 
 @pytest.mark.parametrize(
@@ -483,7 +489,7 @@ def test_nan_scalar_speed_is_refused(raw_run_file):
     ],
 )
 def test_unknown_units_are_refused(raw_run_file, path, units, hint):
-    msg = refused(
+    msg = check_refused(
         raw_run_file(lambda f: f[path].attrs.__setitem__("units", units)), f"/{path}", f"'{units}'"
     )
     if hint:
@@ -495,17 +501,17 @@ def test_unknown_moment_and_bearing_units(raw_run_file):
         f["loads/torque"] = np.ones(200)
         f["loads/torque"].attrs["units"] = "kN·m"
 
-    refused(raw_run_file(moment), "/loads/torque", "'kN·m'")
+    check_refused(raw_run_file(moment), "/loads/torque", "'kN·m'")
 
     def bearing(f):
         f["planet_bearing/tangential"] = np.ones((200, 3, 2, 6))
         f["planet_bearing/tangential"].attrs["units"] = "lbf"
 
-    refused(raw_run_file(bearing, name="b.h5"), "/planet_bearing/tangential", "'lbf'")
+    check_refused(raw_run_file(bearing, name="b.h5"), "/planet_bearing/tangential", "'lbf'")
 
 
 def test_bearing_planet_axis_must_match_n_planets(raw_run_file):
-    refused(
+    check_refused(
         raw_run_file(
             lambda f: f.create_dataset("planet_bearing/tangential", data=np.ones((200, 4, 2, 6)))
         ),
@@ -515,7 +521,7 @@ def test_bearing_planet_axis_must_match_n_planets(raw_run_file):
 
 
 def test_bearing_must_be_four_dimensional(raw_run_file):
-    refused(
+    check_refused(
         raw_run_file(
             lambda f: f.create_dataset("planet_bearing/tangential", data=np.ones((200, 3, 2)))
         ),
@@ -530,11 +536,11 @@ def test_time_going_backwards(raw_run_file):
         t[100], t[101] = t[101], t[100]
         f["time"] = t
 
-    refused(raw_run_file(mutate), "/time", "strictly increasing", "sample 101")
+    check_refused(raw_run_file(mutate), "/time", "strictly increasing", "sample 101")
 
 
 def test_time_inconsistent_with_sample_rate(raw_run_file):
-    refused(
+    check_refused(
         raw_run_file(lambda f: f.__setitem__("time", np.arange(200) / 99.0)),
         "/time",
         "sample_rate_hz",
@@ -547,7 +553,7 @@ def test_time_jitter_beyond_tolerance(raw_run_file):
         t[50] += 1e-6  # 1e-4 of a step: above the contract's 1e-6
         f["time"] = t
 
-    refused(raw_run_file(mutate), "/time", "1e-06")
+    check_refused(raw_run_file(mutate), "/time", "1e-06")
 
 
 def test_time_cannot_have_nan(raw_run_file):
@@ -556,11 +562,13 @@ def test_time_cannot_have_nan(raw_run_file):
         t[5] = np.nan
         f["time"] = t
 
-    refused(raw_run_file(mutate), "/time", "NaN")
+    check_refused(raw_run_file(mutate), "/time", "NaN")
 
 
 def test_sun_frame_must_be_carrier_or_fixed(raw_run_file):
-    msg = refused(raw_run_file(lambda f: f["sun"].attrs.__setitem__("frame", "carier")), "frame")
+    msg = check_refused(
+        raw_run_file(lambda f: f["sun"].attrs.__setitem__("frame", "carier")), "frame"
+    )
     assert "Did you mean 'carrier'?" in msg
 
 
@@ -568,35 +576,35 @@ def test_sun_frame_must_be_carrier_or_fixed(raw_run_file):
 
 
 def test_missing_file(tmp_path):
-    refused(tmp_path / "nothere.h5", "does not exist")
+    check_refused(tmp_path / "nothere.h5", "does not exist")
 
 
 def test_missing_file_suggests_a_near_name(tmp_path, raw_run_file):
     raw_run_file(name="run.h5")
-    assert "Did you mean 'run.h5'?" in refused(tmp_path / "rnu.h5", "does not exist")
+    assert "Did you mean 'run.h5'?" in check_refused(tmp_path / "rnu.h5", "does not exist")
 
 
 def test_directory(tmp_path):
-    refused(tmp_path, "is a directory")
+    check_refused(tmp_path, "is a directory")
 
 
 def test_empty_file(tmp_path):
     path = tmp_path / "empty.h5"
     path.write_bytes(b"")
-    refused(path, "empty")
+    check_refused(path, "empty")
 
 
 def test_not_an_hdf5_file(tmp_path):
     path = tmp_path / "run.csv"
     path.write_text("t,y,z\n0,1,2\n")
-    refused(path, "not an HDF5 file")
+    check_refused(path, "not an HDF5 file")
 
 
 def test_truncated_file(raw_run_file):
     path = raw_run_file(n=20000)
     data = path.read_bytes()
     path.write_bytes(data[: len(data) // 2])
-    refused(path, "truncated or corrupt")
+    check_refused(path, "truncated or corrupt")
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root reads files whatever their permissions")
@@ -604,7 +612,7 @@ def test_unreadable_file(raw_run_file):
     path = raw_run_file()
     path.chmod(0)
     try:
-        refused(path, "permission denied")
+        check_refused(path, "permission denied")
     finally:
         path.chmod(0o644)
 
@@ -613,7 +621,7 @@ def test_hdf5_file_that_is_not_a_run_file(tmp_path):
     path = tmp_path / "other.h5"
     with h5py.File(path, "w") as f:
         f["x"] = np.arange(3)
-    refused(path, "format", "is this a run file?")
+    check_refused(path, "format", "is this a run file?")
 
 
 def test_permission_denied_is_reported_even_as_root(raw_run_file, monkeypatch):
@@ -625,7 +633,7 @@ def test_permission_denied_is_reported_even_as_root(raw_run_file, monkeypatch):
 
     path = raw_run_file()
     monkeypatch.setattr(hdf5, "open", deny, raising=False)
-    refused(path, "permission denied")
+    check_refused(path, "permission denied")
 
 
 def test_write_is_atomic_a_failed_write_keeps_the_old_file(tmp_path):
@@ -658,7 +666,7 @@ def test_time_must_be_in_seconds(raw_run_file):
         f["time"] = np.arange(200) * 10.0
         f["time"].attrs["units"] = "ms"
 
-    refused(raw_run_file(mutate), "/time", "'ms'")
+    check_refused(raw_run_file(mutate), "/time", "'ms'")
 
 
 def test_sun_speed_units_are_checked_too(raw_run_file):
@@ -666,8 +674,10 @@ def test_sun_speed_units_are_checked_too(raw_run_file):
         f["speed/sun"] = np.full(200, 126.0)
         f["speed/sun"].attrs["units"] = "rev/min"
 
-    refused(raw_run_file(mutate), "/speed/sun", "'rev/min'")
+    check_refused(raw_run_file(mutate), "/speed/sun", "'rev/min'")
 
 
 def test_text_attributes_must_be_strings(raw_run_file):
-    refused(raw_run_file(lambda f: f.attrs.__setitem__("test_case", 7)), "test_case", "string")
+    check_refused(
+        raw_run_file(lambda f: f.attrs.__setitem__("test_case", 7)), "test_case", "string"
+    )
