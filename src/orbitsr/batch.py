@@ -53,6 +53,7 @@ class Task:
     theta_start: float  # carrier angle at ``start``, rad, from the run's first sample
     engine: str = "embedded"
     max_terms: int = 10
+    whole: bool = False  # the task covers the whole run: read it without a window
 
 
 def _angle_at(path: str, starts: list[int], n: int) -> list[float]:
@@ -121,7 +122,7 @@ def _plan_one(
         starts = list(range(0, n - size + 1, step))
     angles = _angle_at(path, starts, n)
     return [
-        Task(path, s, s + size, k, fs, a, engine, max_terms)
+        Task(path, s, s + size, k, fs, a, engine, max_terms, whole=size == n)
         for k, (s, a) in enumerate(zip(starts, angles, strict=True))
     ]
 
@@ -135,8 +136,7 @@ def run_task(task: Task) -> dict[str, Any]:
         "end_s": task.stop / task.sample_rate_hz,
     }
     try:
-        whole = (task.start, task.stop) == (0, run_length(task.path)[0])
-        run = open_run(task.path, window=None if whole else (task.start, task.stop))
+        run = open_run(task.path, window=None if task.whole else (task.start, task.stop))
         found = discover(run, engine=task.engine, max_terms=task.max_terms)
     except OrbitsrError as exc:
         row["error"] = str(exc)

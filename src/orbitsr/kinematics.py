@@ -153,14 +153,12 @@ class Kinematics:
         self.n_samples = int(n_samples)
         self.sources = source_ratios(gearbox)
         self.carrier_angle = carrier_angle(carrier_speed, self.sample_rate_hz, self.n_samples)
-        duration = self.n_samples / self.sample_rate_hz
         # The mean speed over the run is the angle swept over the time spanned.
         span = (self.n_samples - 1) / self.sample_rate_hz
         if np.ndim(carrier_speed) == 0:
             self.carrier_speed_mean = float(carrier_speed)
         else:
             self.carrier_speed_mean = float(self.carrier_angle[-1] / span)
-        self.duration_s = duration
 
     @classmethod
     def from_run(cls, run: Run) -> Kinematics:

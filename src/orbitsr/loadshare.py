@@ -91,15 +91,7 @@ class LoadShare:
             p: {r: _summary(self.bearing[:, i, j], theta) for j, r in enumerate(self.rows)}
             for i, p in enumerate(self.planets)
         }
-        kp = {}
-        for i, p in enumerate(self.planets):
-            s = _summary(self.planet[:, i], theta)
-            kp[p] = {
-                "mean": s["mean"],
-                "max": s["max"],
-                "min": s["min"],
-                "cyclic_1p": s["cyclic_1p"],
-            }
+        kp = {p: _summary(self.planet[:, i], theta) for i, p in enumerate(self.planets)}
         worst = max(self.planets, key=lambda p: kp[p]["max"])
         return {
             "schema": LOADSHARE_SCHEMA,

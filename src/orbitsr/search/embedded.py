@@ -180,7 +180,7 @@ class EmbeddedSearch(SearchBackend):
         kin = problem.kin
         fs = kin.sample_rate_hz
         duration = (data.t[-1] - data.t[0]) + 1.0 / fs
-        varying = _speed_varies(data, kin)
+        varying = _speed_varies(data)
         fc = abs(kin.carrier_hz)
         extra: list[Term] = []
         library = {round(t.frequency_hz(kin), 9): t for t in problem.terms}
@@ -249,7 +249,7 @@ def _sub(gram: Gram, indices: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
     return gram.g[np.ix_(cols, cols)], gram.b[cols]
 
 
-def _speed_varies(data: Data, kin: object) -> bool:
+def _speed_varies(data: Data) -> bool:
     """True if the carrier angle departs from a constant-speed line by > 1/8 turn."""
     t, theta = data.t, data.theta_c
     slope = (theta[-1] - theta[0]) / max(t[-1] - t[0], 1e-12)

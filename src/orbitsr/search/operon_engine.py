@@ -84,8 +84,9 @@ class OperonSearch(SearchBackend):
         return opts
 
     def search(self, problem: SearchProblem) -> SearchOutcome:
-        if not self.availability().usable:
-            raise OrbitsrError(f"engine 'operon' cannot run here: {self.availability().reason}")
+        avail = self.availability()
+        if not avail.usable:
+            raise OrbitsrError(f"engine 'operon' cannot run here: {avail.reason}. {avail.fix}")
         from pyoperon.sklearn import SymbolicRegressor
 
         names, x = feature_matrix(problem.kin, problem.data)
