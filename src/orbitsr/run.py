@@ -20,7 +20,7 @@ import numpy as np
 from orbitsr.exceptions import GearboxError, RunFileError, did_you_mean
 from orbitsr.units import QUANTITIES
 
-__all__ = ["CHANNELS", "SOURCES", "SUN_FRAMES", "ChannelSpec", "Gearbox", "Run"]
+__all__ = ["CHANNELS", "SOURCES", "SUN_FRAMES", "ChannelSpec", "Gearbox", "Run", "check_lengths"]
 
 SOURCES = ("measured", "simulated", "synthetic")
 SUN_FRAMES = ("carrier", "fixed")
@@ -63,6 +63,24 @@ CHANNELS: dict[str, ChannelSpec] = {
 
 # Relative tolerance between /time and 1/sample_rate_hz (the contract's 1e-6).
 TIME_RTOL = 1e-6
+
+
+def check_lengths(file: str, lengths: Mapping[str, int]) -> int:
+    """The contract's rule that every time series has /sun/y's length; returns it.
+
+    Shared by runs built in Python and by the reader, which applies it to the
+    file's dataset shapes before reading a window.
+    """
+    n = lengths["/sun/y"]
+    for path, length in lengths.items():
+        if length != n:
+            raise RunFileError(
+                file,
+                path,
+                f"has {length} samples, /sun/y has {n}: "
+                "every time series must have the same length",
+            )
+    return n
 
 
 def _planet_letters(n: int) -> tuple[str, ...]:
@@ -273,15 +291,7 @@ class Run:
                 + did_you_mean(path, CHANNELS),
             )
 
-        lengths = {p: a.shape[0] for p, a in data.items() if a.ndim >= 1}
-        n = lengths["/sun/y"]
-        for path, length in lengths.items():
-            if length != n:
-                raise self._fail(
-                    path,
-                    f"has {length} samples, /sun/y has {n}: "
-                    "every time series must have the same length",
-                )
+        n = check_lengths(self.name, {p: a.shape[0] for p, a in data.items() if a.ndim >= 1})
         if n < 2:
             raise self._fail("/sun/y", f"has {n} samples: a time series needs at least 2")
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from orbitsr.exceptions import GearboxError, RunFileError, did_you_mean
 from orbitsr.io.atomic import atomic_path
-from orbitsr.run import CHANNELS, SOURCES, Gearbox, Run
+from orbitsr.run import CHANNELS, SOURCES, Gearbox, Run, check_lengths
 from orbitsr.units import QUANTITIES
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "open_run", "read_truth", "run_length", "write_run"]
@@ -265,15 +265,7 @@ def _lengths(reader: _Reader, f: h5py.File) -> int:
             lengths[path] = int(obj.shape[0])
     if "/sun/y" not in lengths:
         reader.channel(f, "/sun/y")  # raises the contract's error for it
-    n = lengths["/sun/y"]
-    for path, length in lengths.items():
-        if length != n:
-            raise reader.fail(
-                path,
-                f"has {length} samples, /sun/y has {n}: "
-                "every time series must have the same length",
-            )
-    return n
+    return check_lengths(reader.name, lengths)
 
 
 def _check_size(reader: _Reader, f: h5py.File, window: tuple[int, int] | None) -> None:
