@@ -18,7 +18,7 @@ from orbitsr.compare import Comparison
 from orbitsr.discover import Discovery
 from orbitsr.kinematics import Kinematics
 from orbitsr.loadshare import LoadShare
-from orbitsr.pareto import sympy_channels
+from orbitsr.pareto import complexity, sympy_channels
 from orbitsr.report import figures
 from orbitsr.report.mathml import mathml, paper_equations
 from orbitsr.report.style import color
@@ -230,8 +230,6 @@ def _pareto(inp: ReportInputs) -> dict[str, Any] | None:
     if d is None:
         return None
     doc = d.to_dict()
-    from orbitsr.pareto import complexity
-
     selected = complexity(d.selected.terms)
     best = doc["selection"]["pysr_best"]["complexity"]
     paper = (doc["analytic"]["simplest_above_0_97"] or {}).get("complexity")

@@ -35,9 +35,8 @@ def color(component: str) -> str:
 
 
 def figure(width: float = 8.0, height: float = 3.2, **kwargs: object) -> Figure:
-    """A matplotlib figure (no pyplot state) with readable fonts."""
-    with matplotlib.rc_context({"font.size": 10, "axes.titlesize": 10}):
-        return Figure(figsize=(width, height), layout="constrained", **kwargs)  # type: ignore[arg-type]
+    """A matplotlib figure with no pyplot state (matplotlib's 10 pt default fonts)."""
+    return Figure(figsize=(width, height), layout="constrained", **kwargs)  # type: ignore[arg-type]
 
 
 def svg(fig: Figure) -> str:

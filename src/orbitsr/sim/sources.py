@@ -17,6 +17,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from orbitsr.exceptions import OrbitsrError
 from orbitsr.kinematics import Kinematics
 from orbitsr.run import Gearbox
 from orbitsr.sim.stage import StageGeometry, linear_response
@@ -82,8 +83,6 @@ class Context:
         if arr.size == 1:
             return np.full(self.n_planets, float(arr[0]))
         if arr.size != self.n_planets:
-            from orbitsr.exceptions import OrbitsrError
-
             raise OrbitsrError(
                 f"{what} has {arr.size} values: expected one, or one per planet ({self.n_planets})"
             )

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from orbitsr.exceptions import OrbitsrError, did_you_mean
 from orbitsr.kinematics import Kinematics
 from orbitsr.sim.sources import Component, Moment
 
@@ -59,8 +60,6 @@ class Structure:
 
     def __post_init__(self) -> None:
         if self.fidelity not in FIDELITIES:
-            from orbitsr.exceptions import OrbitsrError, did_you_mean
-
             raise OrbitsrError(
                 f"model fidelity '{self.fidelity}' is not one of {', '.join(FIDELITIES)}."
                 + did_you_mean(self.fidelity, FIDELITIES)
