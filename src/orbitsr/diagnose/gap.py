@@ -153,13 +153,14 @@ def _greedy(train: Pair, held: Pair) -> tuple[list[str], Pair, Pair]:
     while True:
         best: Effect | None = None
         best_gain, best_params = MIN_GAIN * g0, {}
+        g_train, g_held = _g(train), _g(held)
         for effect in EFFECTS:
             if effect.name in chosen or not effect.keys(train):
                 continue
             params = effect.fit(train)
             gain = min(
-                _g(train) - _g(effect.apply(train, params)),
-                _g(held) - _g(effect.apply(held, params)),
+                g_train - _g(effect.apply(train, params)),
+                g_held - _g(effect.apply(held, params)),
             )
             if gain > best_gain:
                 best, best_gain, best_params = effect, gain, params
