@@ -20,6 +20,12 @@ Conventions
   order > 0: the simulated line reaches its peak 0.05 rad later in its own cycle, i.e. a
   delay of ``0.05 / (2*pi*f)`` s per line. A shaft angle running ``delta`` behind gives
   ``phi = -q*delta`` (forward ``exp(-i*q*delta)``, backward ``exp(+i*q*delta)``).
+* ``truth["contributions"][side][effect][label] = (F, B)`` after that side's model errors;
+  they sum to ``truth["components"]`` except ``structural_flexibility``, the path rather
+  than a source, whose entry repeats the moment-driven lines of ``main_shaft_bending`` and
+  ``gear_coupling_misalignment``. The simulated side's ``spurious`` entry holds the model's
+  invented lines. The ideal correction of a withheld case is the measured contribution
+  of the withheld effect.
 """
 
 from __future__ import annotations
@@ -349,155 +355,104 @@ def _ar1(rng: np.random.Generator, n: int, sd: float, tau: float) -> np.ndarray:
     return lfilter([sd * np.sqrt(1 - rho**2)], [1.0, -rho], e, zi=zi)[0]
 
 
-def _write(
-    path: Path,
-    *,
-    source: str,
-    op: OperatingPoint,
-    label: str,
-    sun: np.ndarray,
-    sun_um: bool,
-    speed,
-    moment: np.ndarray,
-    torque: np.ndarray,
-    tangential: np.ndarray,
-) -> None:
+_GEARBOX_ATTRS = {
+    "ring_teeth": RING,
+    "planet_teeth": PLANET,
+    "sun_teeth": SUN,
+    "n_planets": N_PLANETS,
+    "pressure_angle_deg": 20.0,
+    "planet_angles_deg": np.rad2deg(PSI),
+}
+
+
+def _write(path: Path, root: dict, sun: np.ndarray, sun_um: bool, speed, moment, torque, tang):
+    """Write one run file by the contract; sun in um when ``sun_um`` (readers must convert)."""
+    unit, scale = ("um", 1 / UM) if sun_um else ("m", 1.0)
     with h5py.File(path, "w") as f:
-        f.attrs.update(
-            {
-                "format": "orbitsr-run",
-                "format_version": 1,
-                "sample_rate_hz": FS,
-                "source": source,
-                "test_case": label,
-                "non_torque_load_kN": float(op.non_torque_load_kN),
-                "description": "tests/independent/phasorgen.py",
-            }
-        )
-        g = f.create_group("gearbox")
-        g.attrs.update(
-            {
-                "ring_teeth": RING,
-                "planet_teeth": PLANET,
-                "sun_teeth": SUN,
-                "n_planets": N_PLANETS,
-                "pressure_angle_deg": 20.0,
-                "planet_angles_deg": np.rad2deg(PSI),
-            }
-        )
-        g.attrs["planet_names"] = np.array(["A", "B", "C"], dtype=h5py.string_dtype())
-        s = f.create_group("sun")
-        s.attrs["frame"] = "carrier"
-        scale = 1 / UM if sun_um else 1.0
-        for name, x in (("y", sun.imag), ("z", sun.real)):
-            s.create_dataset(name, data=x * scale).attrs["units"] = "um" if sun_um else "m"
-        f.create_dataset("speed/main_shaft", data=speed).attrs["units"] = "rpm"
-        loads = f.create_group("loads")
-        loads.attrs["bending_frame"] = "rotating"
-        for name, x in (
-            ("torque", torque),
-            ("bending_y", moment.imag),
-            ("bending_z", moment.real),
+        f.attrs.update({"format": "orbitsr-run", "format_version": 1, "sample_rate_hz": FS})
+        f.attrs.update(root | {"description": "tests/independent/phasorgen.py"})
+        f.create_group("gearbox").attrs.update(_GEARBOX_ATTRS)
+        f["gearbox"].attrs["planet_names"] = np.array(list("ABC"), dtype=h5py.string_dtype())
+        f.create_group("sun").attrs["frame"] = "carrier"
+        f.create_group("loads").attrs["bending_frame"] = "rotating"
+        for name, x, u in (
+            ("sun/y", sun.imag * scale, unit),
+            ("sun/z", sun.real * scale, unit),
+            ("speed/main_shaft", speed, "rpm"),
+            ("loads/torque", torque, "N·m"),
+            ("loads/bending_y", moment.imag, "N·m"),
+            ("loads/bending_z", moment.real, "N·m"),
+            ("planet_bearing/tangential", tang.astype(np.float32), "N"),  # halves the file
         ):
-            loads.create_dataset(name, data=x).attrs["units"] = "N·m"
-        f.create_dataset("planet_bearing/tangential", data=tangential.astype(np.float32)).attrs[
-            "units"
-        ] = "N"
+            f.create_dataset(name, data=x).attrs["units"] = u
 
 
 def _as_tuples(lines: Lines) -> dict[str, tuple[complex, complex]]:
     return {k: (complex(v[0]), complex(v[1])) for k, v in lines.items()}
 
 
-def _side(
-    p,
-    op,
-    present,
-    *,
-    eps_gain=1.0,
-    lag=0.0,
-    delta=0.0,
-    gain_rng=None,
-    gain_pct=(0, 0),
-    phase_max=0.0,
-    spurious=None,
-):
-    """Orbit contributions, moment lines and line errors of one side of a pair."""
-    contrib = _sources(p, op, present, eps_gain)
+def _side(p: dict, op: OperatingPoint, present: set[str], model: dict | None, rng):
+    """Orbit contributions, moment lines, line errors and spurious lines of one side."""
+    m = model or {"eps_gain": 1.0, "lag_rad": 0.0, "delta_rad": 0.0}
+    contrib = _sources(p, op, present, m["eps_gain"])
     moments = _moments(p, op, present)
-
-    def ang(label: str) -> float:
-        q = ORDERS[label]
-        return 0.0 if q == 0 else -lag - q * delta
-
-    _rotate(contrib, ang)
-    _rotate({"m": moments}, lambda lab: -ORDERS[lab] * delta)
-    errors = {}
-    if gain_rng is not None:
-        labels = sorted({lab for c in contrib.values() for lab in c})
-        for lab in labels:
-            mag = gain_rng.uniform(*gain_pct, 2) / 100 * gain_rng.choice([-1.0, 1.0], 2)
-            phi = gain_rng.uniform(-phase_max, phase_max, 2) if ORDERS[lab] else np.zeros(2)
-            errors[lab] = (1 + mag) * np.exp(1j * phi * np.array([1.0, -1.0]))
+    _rotate(
+        contrib, lambda lab: -(m["lag_rad"] + ORDERS[lab] * m["delta_rad"]) * (ORDERS[lab] > 0)
+    )
+    _rotate({"m": moments}, lambda lab: -ORDERS[lab] * m["delta_rad"])
+    errors: Lines = {}
+    spurious: Lines = {}
+    if model is not None:
+        for lab in sorted({lab for c in contrib.values() for lab in c}, key=ORDERS.get):
+            gain = rng.uniform(*m["gain_range"], 2) * rng.choice([-1.0, 1.0], 2)
+            phi = rng.uniform(-1, 1, 2) * m["phase_max_rad"] * (ORDERS[lab] > 0)
+            errors[lab] = (1 + gain) * np.exp(1j * phi * np.array([1.0, -1.0]))
         for c in contrib.values():
             for lab in c:
                 c[lab] = c[lab] * errors[lab]
-    if spurious:
-        contrib["spurious"] = spurious
-    return _with_flex_entry(contrib), moments, errors
+        for q in m["spurious_orders"]:
+            a = rng.uniform(*m["spurious_range_m"]) * np.exp(1j * _phase(rng))
+            spurious[f"main_shaft_{q}p"] = np.array([a, 0.0])
+        if spurious:
+            contrib["spurious"] = spurious
+    return _with_flex_entry(contrib), moments, errors, spurious
+
+
+def _load_share(p: dict, present: set[str], theta: np.ndarray, shift: float, op, truth: dict):
+    """Planet-bearing gauge loads (N, 3, 2, 6): Kγ of each planet, rows, 6 gauges."""
+    kc = p["planet_position_error"]["kgamma_C"] if "planet_position_error" in present else 1.0
+    kmean = np.array([(3 - kc) / 2, (3 - kc) / 2, kc])
+    a_g = p["gravity"]["kgamma_1p"] if "gravity" in present else 0.0
+    kg = kmean + a_g * np.cos(theta[:, None] - shift + PSI)
+    asym = p["row_load_asymmetry"]["asymmetry"] if "row_load_asymmetry" in present else 0.0
+    rows = np.array([1 + asym, 1 - asym]) / 2
+    truth.update(
+        {
+            "mean": tuple(kmean),
+            "amp_1p": a_g,
+            "row_asymmetry": asym,
+            "shift_rad": shift,
+            "rule": "Kγ_i = mean_i + amp_1p*cos(θ_C - shift + ψ_i)",
+        }
+    )
+    fb = op.torque_kNm * 1e3 / (N_PLANETS * R_CARRIER)  # = 2 * T_sun / (3 * r_sun)
+    return (fb * kg)[:, :, None, None] * rows[:, None] / 6 * np.ones(6)
 
 
 def _make_pair(p, case_truth, op, rng, out: Path, tag: str, noise: bool, seconds: float) -> Pair:
-    kind, withheld = case_truth["kind"], case_truth["withheld"]
     if ORDERS["mesh_sideband_plus"] * op.rpm / 60.0 * (1 + SPEED_RIPPLE) >= FS / 2:
         raise ValueError(f"{op.rpm} rpm puts the mesh sideband above Nyquist")
-    dur = seconds * max(1.0, RPM_REF / op.rpm)  # as many revolutions as at 22.1 rpm
-    n = round(dur * FS)
-    everything = set(EFFECTS)
-    meas, m_mom, _ = _side(p, op, everything)
+    n = round(seconds * max(1.0, RPM_REF / op.rpm) * FS)  # as many revs as at 22.1 rpm
     pair_rng = np.random.default_rng(rng.integers(2**63))
-    if kind == "withheld":
-        spur = {
-            f"main_shaft_{q}p": np.array(
-                [pair_rng.uniform(0.3, 1.0) * UM * np.exp(1j * _phase(pair_rng)), 0.0]
-            )
-            for q in (4, 6)
-        }
-        sim, s_mom, err = _side(
-            p,
-            op,
-            everything - {withheld},
-            eps_gain=1.12,
-            lag=0.05,
-            gain_rng=pair_rng,
-            gain_pct=(0, 3),
-            phase_max=0.03,
-            spurious=spur,
-        )
-    else:
-        spur = None
-        if kind == "spurious_only":
-            spur = {
-                f"main_shaft_{q}p": np.array(
-                    [pair_rng.uniform(0.5, 2.0) * UM * np.exp(1j * _phase(pair_rng)), 0.0]
-                )
-                for q in (4, 6, 8)
-            }
-        sim, s_mom, err = _side(
-            p,
-            op,
-            everything,
-            delta=case_truth.get("delta_rad", 0.0),
-            gain_rng=pair_rng,
-            gain_pct=(1, 2),
-            phase_max=0.01,
-            spurious=spur,
-        )
-    totals = {"measured": _totals(meas), "simulated": _totals(sim)}
+    present = {"measured": set(EFFECTS), "simulated": set(EFFECTS) - {case_truth["withheld"]}}
+    contrib, moments = {}, {}
+    contrib["measured"], moments["measured"], _, _ = _side(p, op, present["measured"], None, None)
+    contrib["simulated"], moments["simulated"], err, spur = _side(
+        p, op, present["simulated"], case_truth["model"], pair_rng
+    )
+    totals = {side: _totals(c) for side, c in contrib.items()}
     labels = sorted(set(totals["measured"]) | set(totals["simulated"]), key=ORDERS.get)
-    f_c = op.rpm / 60.0
-    zero = np.zeros(2, complex)
-    nz = p["noise"]
+    f_c, zero, nz = op.rpm / 60.0, np.zeros(2, complex), p["noise"]
     truth: dict = {
         "op": asdict(op),
         "seconds": n / FS,
@@ -509,52 +464,30 @@ def _make_pair(p, case_truth, op, rng, out: Path, tag: str, noise: bool, seconds
             | {side: tuple(complex(x) for x in totals[side].get(lab, zero)) for side in totals}
             for lab in labels
         },
-        "contributions": {
-            "measured": {e: _as_tuples(v) for e, v in meas.items()},
-            "simulated": {e: _as_tuples(v) for e, v in sim.items()},
-        },
-        "moments_Nm": {"measured": _as_tuples(m_mom), "simulated": _as_tuples(s_mom)},
-        "model_errors": {"line_factor": _as_tuples(err), "spurious": _as_tuples(spur or {})},
+        "contributions": {s: {e: _as_tuples(v) for e, v in c.items()} for s, c in contrib.items()},
+        "moments_Nm": {s: _as_tuples(m) for s, m in moments.items()},
+        "model_errors": {"line_factor": _as_tuples(err), "spurious": _as_tuples(spur)},
         "noise": {
             "measured": {
-                "white_m": tuple(nz["white_m"]) if noise else (0.0, 0.0),
-                "ar1_sd_m": tuple(nz["ar1_sd_m"]) if noise else (0.0, 0.0),
-                "ar1_tau_s": nz["ar1_tau_s"],
-                "gauge_sd_N": nz["gauge_sd_N"] if noise else 0.0,
-            },
+                k: nz[k] if noise else 0.0 * np.asarray(nz[k])
+                for k in ("white_m", "ar1_sd_m", "gauge_sd_N")
+            }
+            | {"ar1_tau_s": nz["ar1_tau_s"]},
             "simulated": {"white_m": (0.0, 0.0), "ar1_sd_m": (0.0, 0.0), "gauge_sd_N": 0.0},
         },
-        "kgamma": {},
+        "kgamma": {"measured": {}, "simulated": {}},
         "files": {},
     }
     paths = {}
-    for side, lines, mom, present in (
-        ("measured", totals["measured"], m_mom, everything),
-        (
-            "simulated",
-            totals["simulated"],
-            s_mom,
-            everything - {withheld} if kind == "withheld" else everything,
-        ),
-    ):
+    for side in ("measured", "simulated"):
         frng = np.random.default_rng(pair_rng.integers(2**63))
         sun_um, fluct = bool(frng.random() < 1 / 3), bool(frng.random() < 1 / 3)
         speed, info, theta = _speed(frng, op.rpm, n, fluct)
-        info["sun_units"] = "um" if sun_um else "m"
-        w = _series(lines, theta)
-        moment = _series(mom, theta)
+        w = _series(totals[side], theta)
+        moment = _series(moments[side], theta)
         torque = np.full(n, op.torque_kNm * 1e3)
-        # load share: planet C's pinhole error, the planets' weight at 1p, rows
-        shift = case_truth.get("delta_rad", 0.0) if side == "simulated" else 0.0
-        kc = p["planet_position_error"]["kgamma_C"] if "planet_position_error" in present else 1.0
-        kmean = np.array([(3 - kc) / 2, (3 - kc) / 2, kc])
-        a_g = p["gravity"]["kgamma_1p"] if "gravity" in present else 0.0
-        kg = kmean[None, :] + a_g * np.cos(theta[:, None] - shift + PSI[None, :])
-        asym = p["row_load_asymmetry"]["asymmetry"] if "row_load_asymmetry" in present else 0.0
-        rows = np.array([(1 + asym) / 2, (1 - asym) / 2])
-        fb = op.torque_kNm * 1e3 / (N_PLANETS * R_CARRIER)  # = 2 * T_sun / (3 * r_sun)
-        tang = (fb * kg)[:, :, None, None] * rows[None, None, :, None] / 6 * np.ones(6)
-        n_drop = 0
+        shift = case_truth["delta_rad"] if side == "simulated" else 0.0
+        tang = _load_share(p, present[side], theta, shift, op, truth["kgamma"][side])
         if side == "measured" and noise:
             y, z = (
                 frng.normal(0.0, nz["white_m"][k], n)
@@ -566,33 +499,35 @@ def _make_pair(p, case_truth, op, rng, out: Path, tag: str, noise: bool, seconds
                 for _ in range(int(frng.integers(1, 5))):
                     i0, ln = int(frng.integers(0, n - 20)), int(frng.integers(1, 20))
                     w[i0 : i0 + ln] = complex(np.nan, np.nan)
-                n_drop = int(np.isnan(w.real).sum())
             moment = moment + frng.normal(0, nz["moment_sd_Nm"], (n, 2)) @ np.array([1, 1j])
             torque = torque + frng.normal(0, nz["torque_sd_Nm"], n)
             tang = tang + frng.normal(0, nz["gauge_sd_N"], tang.shape)
-        info["dropout_samples"] = n_drop
-        truth["files"][side] = info
-        truth["kgamma"][side] = {
-            "mean": tuple(kmean),
-            "amp_1p": a_g,
-            "row_asymmetry": asym,
-            "phase": "Kγ_i = mean_i + amp_1p*cos(theta_C - shift + psi_i)",
-            "shift_rad": shift,
+        truth["files"][side] = info | {
+            "sun_units": "um" if sun_um else "m",
+            "dropout_samples": int(np.isnan(w.real).sum()),
         }
         paths[side] = out / f"{tag}_{side}.h5"
-        _write(
-            paths[side],
-            source=side,
-            op=op,
-            label=f"{op.rpm} rpm, {op.non_torque_load_kN:+.0f} kN, {op.torque_kNm} kN·m",
-            sun=w,
-            sun_um=sun_um,
-            speed=speed,
-            moment=moment,
-            torque=torque,
-            tangential=tang,
-        )
+        root = {
+            "source": side,
+            "non_torque_load_kN": float(op.non_torque_load_kN),
+            "test_case": f"{op.rpm} rpm, {op.non_torque_load_kN:+.0f} kN, {op.torque_kNm} kN·m",
+        }
+        _write(paths[side], root, w, sun_um, speed, moment, torque, tang)
     return Pair(paths["measured"], paths["simulated"], op, truth)
+
+
+_WITHHELD_MODEL = {
+    "eps_gain": 1.12,
+    "lag_rad": 0.05,
+    "delta_rad": 0.0,
+    "gain_range": (0.0, 0.03),
+    "phase_max_rad": 0.03,
+    "spurious_orders": (4, 6),
+    "spurious_range_m": (0.3e-6, 1e-6),
+    "rule": "carrier_runout lines * eps_gain; every line of order q > 0: forward * "
+    "exp(-i(lag + q delta)), backward * exp(+i(lag + q delta)); then per (line, whirl) "
+    "factor (1 + g) exp(+-i phi) (line_factor in the pair truth); then forward spurious",
+}
 
 
 def make_case(
@@ -637,40 +572,28 @@ def make_case(
     name = f"{kind}-{withheld or 'none'}-s{seed}"
     rng = np.random.default_rng([seed, zlib.crc32(name.encode())])
     p = _draw_params(rng)
-    truth: dict = {
+    model = dict(_WITHHELD_MODEL)
+    if kind != "withheld":  # the simulation is right but for small line errors ...
+        model |= {
+            "eps_gain": 1.0,
+            "lag_rad": 0.0,
+            "gain_range": (0.01, 0.02),
+            "phase_max_rad": 0.01,
+            "spurious_orders": (),
+        }
+    if kind == "offset_only":  # ... and a shaft angle running delta behind
+        model["delta_rad"] = float(np.deg2rad(rng.uniform(10, 25)) * rng.choice([-1, 1]))
+    if kind == "spurious_only":  # ... or under-damped even harmonics
+        model |= {"spurious_orders": (4, 6, 8), "spurious_range_m": (0.5e-6, 2e-6)}
+    truth = {
         "name": name,
         "kind": kind,
         "withheld": withheld,
         "seed": seed,
         "params": p,
-        "delta_rad": 0.0,
+        "model": model,
+        "delta_rad": model["delta_rad"],
     }
-    if kind == "withheld":
-        truth["model"] = {
-            "carrier_runout_gain": 1.12,
-            "phase_lag_rad": 0.05,
-            "phase_lag_rule": "every line of order > 0: forward * exp(-0.05i), "
-            "backward * exp(+0.05i) (peaks 0.05 rad late)",
-            "line_gain_max": 0.03,
-            "line_phase_max_rad": 0.03,
-            "spurious": {"orders": (4, 6), "whirl": "forward", "range_m": (0.3e-6, 1e-6)},
-        }
-    else:
-        if kind == "offset_only":
-            truth["delta_rad"] = float(np.deg2rad(rng.uniform(10, 25)) * rng.choice([-1, 1]))
-        truth["model"] = {
-            "carrier_runout_gain": 1.0,
-            "phase_lag_rad": 0.0,
-            "line_gain_range": (0.01, 0.02),
-            "line_phase_max_rad": 0.01,
-            "offset_rule": "simulated shaft angle theta_C - delta: forward * exp(-i q delta), "
-            "backward * exp(+i q delta), also for moments and Kγ",
-            "spurious": (
-                {"orders": (4, 6, 8), "whirl": "forward", "range_m": (0.5e-6, 2e-6)}
-                if kind == "spurious_only"
-                else None
-            ),
-        }
     out = Path(out_dir) / name
     out.mkdir(parents=True, exist_ok=True)
     pairs = {
@@ -691,26 +614,28 @@ _LOAD_PLANS = (
     (200.0, 0.0),
     (-200.0, 200.0),
 )
+# load laws to learn: train at -200 (and 0) kN, hold out +200 kN
+_LOAD_LAW_TRAIN = {
+    "main_shaft_bending": (-200.0, 0.0),
+    "gear_coupling_misalignment": (-200.0, 0.0),
+    "structural_flexibility": (-200.0,),
+}
 
 
 def standard_suite(out_dir: Path, seeds: int = 2, seconds: float = 300.0) -> list[Case]:
     """Write every withheld effect, offset_only and spurious_only case, ``seeds`` of each.
 
-    Training at 22.1 rpm, held-out at 14.7 rpm, loads from -200/0/+200 kN.
-    main_shaft_bending and gear_coupling_misalignment train at -200 and 0 kN (their laws
-    need two loads); main_shaft_bending and structural_flexibility hold out +200 kN.
+    Training at 22.1 rpm, held-out at 14.7 rpm, loads from -200/0/+200 kN, varied by case.
+    main_shaft_bending and gear_coupling_misalignment train at -200 and 0 kN,
+    structural_flexibility at -200 kN; all three hold out +200 kN.
     """
     cases = []
     plans = [("withheld", e) for e in EFFECTS] + [("offset_only", None), ("spurious_only", None)]
     for s in range(seeds):
         for k, (kind, eff) in enumerate(plans):
             tr, ho = _LOAD_PLANS[(k + s) % len(_LOAD_PLANS)]
-            train_loads = [tr]
-            if eff in ("main_shaft_bending", "structural_flexibility"):
-                train_loads, ho = [-200.0], 200.0
-            if eff in ("main_shaft_bending", "gear_coupling_misalignment"):
-                train_loads = [-200.0, 0.0]
-                ho = 200.0 if eff == "main_shaft_bending" else ho
+            train_loads = _LOAD_LAW_TRAIN.get(eff, (tr,))
+            ho = 200.0 if eff in _LOAD_LAW_TRAIN else ho
             cases.append(
                 make_case(
                     kind,
@@ -718,7 +643,7 @@ def standard_suite(out_dir: Path, seeds: int = 2, seconds: float = 300.0) -> lis
                     s,
                     out_dir,
                     seconds=seconds,
-                    train=[OperatingPoint(22.1, ld) for ld in train_loads],
+                    train=[OperatingPoint(RPM_REF, ld) for ld in train_loads],
                     heldout=[OperatingPoint(14.7, ho)],
                 )
             )
