@@ -472,7 +472,11 @@ def _make_pair(p, case_truth, op, rng, out: Path, tag: str, noise: bool, seconds
                 k: nz[k] if noise else 0.0 * np.asarray(nz[k])
                 for k in ("white_m", "ar1_sd_m", "gauge_sd_N")
             }
-            | {"ar1_tau_s": nz["ar1_tau_s"]},
+            | {
+                "ar1_tau_s": nz["ar1_tau_s"],
+                "channels": ("y", "z"),
+                "rule": "white + AR(1) with rho = exp(-1/(fs*tau)), per probe, independent",
+            },
             "simulated": {"white_m": (0.0, 0.0), "ar1_sd_m": (0.0, 0.0), "gauge_sd_N": 0.0},
         },
         "kgamma": {"measured": {}, "simulated": {}},
