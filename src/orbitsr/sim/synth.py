@@ -9,9 +9,52 @@ from pathlib import Path
 from orbitsr.exceptions import OrbitsrError
 from orbitsr.io import write_run, write_text_atomic
 from orbitsr.sim.cases import load_case
-from orbitsr.sim.model import Simulation, simulate
+from orbitsr.sim.model import Case, Simulation
+from orbitsr.sim.model import simulate as simulate_quasi_static
 
-__all__ = ["synth", "truth_path"]
+__all__ = ["MODELS", "simulate", "synth", "truth_path"]
+
+#: The two physics models a case runs in (``orbitsr synth --fidelity``).
+MODELS = ("quasi-static", "dynamic")
+
+
+def simulate(
+    case: Case,
+    *,
+    fidelity: str = "quasi-static",
+    seconds: float | None = None,
+    seed: int | None = None,
+    probe_noise_um: float | None = None,
+) -> Simulation:
+    """Simulate ``case`` with the quasi-static or the dynamic model.
+
+    Parameters
+    ----------
+    case : Case
+    fidelity : {"quasi-static", "dynamic"}
+        ``quasi-static`` (default): the stage's load paths solved at every
+        sample (:mod:`orbitsr.sim.model`). ``dynamic``: the nonlinear
+        lumped-parameter model integrated in time (:mod:`orbitsr.sim.dynamic`).
+    seconds, seed, probe_noise_um : optional
+        Override the case's duration, random seed and probe noise (σ, µm).
+
+    Raises
+    ------
+    OrbitsrError
+        If ``fidelity`` is not one of :data:`MODELS`.
+    """
+    if fidelity == "quasi-static":
+        return simulate_quasi_static(
+            case, seconds=seconds, seed=seed, probe_noise_um=probe_noise_um
+        )
+    if fidelity == "dynamic":
+        from orbitsr.sim import dynamic  # numba is imported only here
+
+        return dynamic.simulate(case, seconds=seconds, seed=seed, probe_noise_um=probe_noise_um)
+    raise OrbitsrError(
+        f"model fidelity '{fidelity}' is not one of {', '.join(MODELS)}; "
+        "use 'quasi-static' (fast, linear) or 'dynamic' (time-integrated, nonlinear)."
+    )
 
 
 def truth_path(run_path: str | os.PathLike[str]) -> Path:
@@ -29,11 +72,13 @@ def synth(
     probe_noise_um: float | None = None,
     overwrite: bool = False,
     case_file: str | os.PathLike[str] | None = None,
+    fidelity: str = "quasi-static",
 ) -> Simulation:
     """Simulate built-in (or ``case_file``) case ``case`` and write it to ``path``.
 
     The ground truth goes into the run file's ``/truth`` group and into
     ``<name>.truth.json`` beside it. Both files are written atomically.
+    ``fidelity`` picks the physics model (see :func:`simulate`).
 
     Raises
     ------
@@ -48,7 +93,11 @@ def synth(
     if probe_noise_um is not None and probe_noise_um < 0:
         raise OrbitsrError(f"--noise must be >= 0, got {probe_noise_um}")
     result = simulate(
-        load_case(case, case_file), seconds=seconds, seed=seed, probe_noise_um=probe_noise_um
+        load_case(case, case_file),
+        fidelity=fidelity,
+        seconds=seconds,
+        seed=seed,
+        probe_noise_um=probe_noise_um,
     )
     result.run.name = str(target)
     write_run(result.run, target, truth=result.truth)
