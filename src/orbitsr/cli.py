@@ -864,6 +864,20 @@ class Length(click.ParamType):
     help="A TOML file of your own cases (they may extend the built-in ones).",
 )
 @click.option("--list", "list_", is_flag=True, help="List the built-in cases and exit.")
+@click.option(
+    "--fidelity",
+    type=click.Choice(["quasi-static", "dynamic"]),
+    default="quasi-static",
+    show_default=True,
+    help=(
+        "Which physics model simulates the case. quasi-static: the load paths solved "
+        "at every sample, linear, a second for 10 min (its orbit is a sum of sinusoids "
+        "by construction). dynamic: masses, time-varying meshes with backlash, bearing "
+        "clearances, the sun's stop and the couplings' friction integrated in time, "
+        "nonlinear, tens of seconds for 10 min. Both read the same case; the dynamic "
+        "model also reads the case's [dynamic] table."
+    ),
+)
 def synth(
     case: str | None,
     output: Path | None,
@@ -873,19 +887,23 @@ def synth(
     force: bool,
     case_file: Path | None,
     list_: bool,
+    fidelity: str,
 ) -> None:
-    """Simulate CASE with the planetary-stage physics model and write a run file.
+    """Simulate CASE with a planetary-stage physics model and write a run file.
 
-    The run comes from a quasi-static model of the stage's load paths (see
-    docs/simulator.md), with every error source of the case switched on: the
-    sun orbit, main-shaft loads and planet-bearing gauges, plus probe noise.
-    The ground truth (each source's parameters and the sun motion it should
-    produce) is stored in the file's /truth group and in NAME.truth.json.
+    By default the run comes from a quasi-static model of the stage's load
+    paths; --fidelity dynamic integrates the nonlinear lumped-parameter model
+    in time instead (see docs/simulator.md for both). Every error source of
+    the case is switched on: the sun orbit, main-shaft loads and
+    planet-bearing gauges, plus probe noise. The ground truth (each source's
+    parameters and the sun motion it produces) is stored in the file's /truth
+    group and in NAME.truth.json.
 
     \b
     Examples:
         orbitsr synth --list
         orbitsr synth grc-rated -o rated.h5 --seconds 600 --noise 2um
+        orbitsr synth grc-rated -o rated-dyn.h5 --fidelity dynamic --seconds 60
         orbitsr synth grc-flexible-model -o model.h5 --seed 3
     """
     from orbitsr import sim
@@ -910,6 +928,7 @@ def synth(
             probe_noise_um=None if noise is None else noise * 1e6,
             overwrite=force,
             case_file=case_file,
+            fidelity=fidelity,
         )
     _render_truth(result.run, result.truth, output)
 
