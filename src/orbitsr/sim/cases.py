@@ -16,11 +16,25 @@ from pathlib import Path
 from typing import Any
 
 from orbitsr.exceptions import CaseError, did_you_mean
+from orbitsr.sim.dynamic.params import DynamicSpec
 from orbitsr.sim.model import Case, GearboxSpec, Operating, Sensors, StageSpec
 from orbitsr.sim.sources import SOURCES
 from orbitsr.sim.structure import Structure
 
-__all__ = ["CaseError", "case_table", "list_cases", "load_case"]
+__all__ = ["CaseError", "SimCase", "case_table", "list_cases", "load_case"]
+
+
+@dataclasses.dataclass
+class SimCase(Case):
+    """A :class:`~orbitsr.sim.model.Case` with the ``[dynamic]`` table.
+
+    The quasi-static model ignores ``dynamic``; the dynamic model reads it
+    (:class:`~orbitsr.sim.dynamic.params.DynamicSpec`), so every case runs at
+    either fidelity.
+    """
+
+    dynamic: DynamicSpec = dataclasses.field(default_factory=DynamicSpec)
+
 
 _SECTIONS: dict[str, type] = {
     "gearbox": GearboxSpec,
@@ -28,6 +42,7 @@ _SECTIONS: dict[str, type] = {
     "sensors": Sensors,
     "stage": StageSpec,
     "structure": Structure,
+    "dynamic": DynamicSpec,
 }
 _TOP = {"extends", "description", "source", "test_case", "seconds", "seed", "sources"}
 
@@ -109,7 +124,7 @@ def _case(name: str, table: dict[str, Any]) -> Case:
         sources[src_name] = _build(
             SOURCES[src_name], params, f"case '{name}' [sources.{src_name}]"
         )
-    return Case(name=name, sources=sources, **kwargs)
+    return SimCase(name=name, sources=sources, **kwargs)
 
 
 def load_case(name: str, path: str | os.PathLike[str] | None = None) -> Case:

@@ -1,0 +1,390 @@
+"""The time-step loop: Newmark average acceleration with Newton on the contacts (numba).
+
+The equations of motion in the carrier frame are
+
+    M a + (C + G(Ω)) v + K x + f_nl(x, v, t) = f_ext(t)
+
+with x the small displacements of every body (``docs/simulator.md``,
+"Dynamic model"). The linear parts (supports, shafts, Coriolis, centrifugal
+softening) are the matrices; ``f_nl`` holds the contacts: meshes with
+time-varying stiffness and backlash, planet bearings with radial clearance and
+the sun's stop. Average acceleration (γ = 1/2, β = 1/4) adds no numerical
+damping, so the work ledger the loop keeps closes to the Newton tolerance; the
+unresolved mesh modes (1-2 kHz at ~800 Hz steps) stay bounded, and they are
+driven only through the < 50 Hz excitations.
+
+This module imports numba; only :mod:`orbitsr.sim.dynamic.integrate` imports it,
+inside a function, so ``import orbitsr`` stays free of numba.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["integrate"]
+
+
+@njit(cache=True)
+def _mesh_state(
+    j: int,
+    x: np.ndarray,
+    v: np.ndarray,
+    theta: float,
+    omega: float,
+    az: float,
+    ay: float,
+    adz: float,
+    ady: float,
+    w: np.ndarray,
+    te_amp: np.ndarray,
+    te_phase: np.ndarray,
+    run_re: np.ndarray,
+    run_im: np.ndarray,
+    run_ratio: float,
+    anc_re: np.ndarray,
+    anc_im: np.ndarray,
+    mesh_ratio: float,
+    phase0: np.ndarray,
+    duty: np.ndarray,
+    k_hi: np.ndarray,
+    k_lo: np.ndarray,
+) -> tuple[float, float, float]:
+    """Deflection, its rate and the stiffness of mesh ``j`` at one instant."""
+    d = 0.0
+    dd = 0.0
+    for i in range(x.size):
+        d += w[j, i] * x[i]
+        dd += w[j, i] * v[i]
+    # transmission error at the tooth-mesh angle
+    arg = mesh_ratio * theta + te_phase[j]
+    d += te_amp[j] * math.cos(arg)
+    dd -= te_amp[j] * mesh_ratio * omega * math.sin(arg)
+    # planet runout turning with the planet: Re(P e^{i rho theta})
+    s = run_ratio * theta
+    c, sn = math.cos(s), math.sin(s)
+    d += run_re[j] * c - run_im[j] * sn
+    dd += -(run_re[j] * sn + run_im[j] * c) * run_ratio * omega
+    # ring centre offset (carrier runout + structure): Re(conj(A) a)
+    d += anc_re[j] * az + anc_im[j] * ay
+    dd += anc_re[j] * adz + anc_im[j] * ady
+    # single/double tooth contact: a rectangular wave in the mesh cycle
+    cyc = mesh_ratio * theta / (2.0 * math.pi) + phase0[j]
+    frac = cyc - math.floor(cyc)
+    k = k_hi[j] if frac < duty[j] else k_lo[j]
+    return d, dd, k
+
+
+@njit(cache=True)
+def _dead_zone(d: float, b: float) -> tuple[float, float, float, bool]:
+    """Backlash: (elastic stretch, its slope, potential per unit k, in contact)."""
+    if d > 0.0:
+        return d, 1.0, 0.5 * d * d, True
+    if d < -b:
+        e = d + b
+        return e, 1.0, 0.5 * e * e, True
+    return 0.0, 0.0, 0.0, False
+
+
+@njit(cache=True)
+def _forces(
+    x: np.ndarray,
+    v: np.ndarray,
+    theta: float,
+    omega: float,
+    anchor: np.ndarray,
+    p: tuple,  # the packed model (see integrate.py)
+    f: np.ndarray,
+    fd: np.ndarray,
+    jk: np.ndarray,
+    jc: np.ndarray,
+    want_jac: bool,
+) -> tuple[float, float, np.ndarray]:
+    """Nonlinear spring forces ``f``, damping forces ``fd`` and their Jacobians.
+
+    Returns the potential energy of the meshes and of the other contacts, and
+    the spring part of each mesh force.
+    """
+    (
+        w,
+        kmean,
+        cmesh,
+        backlash,
+        te_amp,
+        te_phase,
+        run_re,
+        run_im,
+        run_ratio,
+        anc_re,
+        anc_im,
+        mesh_ratio,
+        phase0,
+        duty,
+        k_hi,
+        k_lo,
+        bear,
+        kb,
+        cb,
+        clear_b,
+        pin,
+        sun_iz,
+        k_stop,
+        clear_s,
+    ) = p
+    n = x.size
+    f[:] = 0.0
+    fd[:] = 0.0
+    if want_jac:
+        jk[:, :] = 0.0
+        jc[:, :] = 0.0
+    energy = 0.0
+    e_mesh = 0.0
+    n_mesh = w.shape[0]
+    fmesh = np.zeros(n_mesh)
+    az, ay, adz, ady = anchor[0], anchor[1], anchor[2], anchor[3]
+    for j in range(n_mesh):
+        d, dd, kf = _mesh_state(
+            j, x, v, theta, omega, az, ay, adz, ady, w, te_amp, te_phase, run_re, run_im,
+            run_ratio, anc_re, anc_im, mesh_ratio, phase0, duty, k_hi, k_lo,
+        )  # fmt: skip
+        k = kmean[j] * kf
+        e, slope, h, touch = _dead_zone(d, backlash[j])
+        fs = k * e
+        fdamp = cmesh[j] * dd if touch else 0.0
+        fmesh[j] = fs
+        e_mesh += k * h
+        for i in range(n):
+            f[i] += w[j, i] * fs
+            fd[i] += w[j, i] * fdamp
+        if want_jac and touch:
+            for a in range(n):
+                if w[j, a] != 0.0:
+                    for b in range(n):
+                        jk[a, b] += k * slope * w[j, a] * w[j, b]
+                        jc[a, b] += cmesh[j] * w[j, a] * w[j, b]
+    # planet bearings: isotropic, radial clearance, contact on closure
+    for i in range(bear.shape[0]):
+        dz = -pin[i, 0]
+        dy = -pin[i, 1]
+        vz = 0.0
+        vy = 0.0
+        for a in range(n):
+            dz += bear[i, 0, a] * x[a]
+            dy += bear[i, 1, a] * x[a]
+            vz += bear[i, 0, a] * v[a]
+            vy += bear[i, 1, a] * v[a]
+        r = math.sqrt(dz * dz + dy * dy)
+        if r <= clear_b[i]:
+            continue
+        over = r - clear_b[i]
+        uz, uy = dz / r, dy / r
+        fz, fy = kb[i] * over * uz, kb[i] * over * uy
+        energy += 0.5 * kb[i] * over * over
+        for a in range(n):
+            f[a] += bear[i, 0, a] * fz + bear[i, 1, a] * fy
+            fd[a] += cb[i] * (bear[i, 0, a] * vz + bear[i, 1, a] * vy)
+        if want_jac:
+            ratio = clear_b[i] / r
+            k2 = np.empty((2, 2))
+            k2[0, 0] = kb[i] * ((1.0 - ratio) + ratio * uz * uz)
+            k2[1, 1] = kb[i] * ((1.0 - ratio) + ratio * uy * uy)
+            k2[0, 1] = kb[i] * ratio * uz * uy
+            k2[1, 0] = k2[0, 1]
+            for a in range(n):
+                ba0, ba1 = bear[i, 0, a], bear[i, 1, a]
+                if ba0 == 0.0 and ba1 == 0.0:
+                    continue
+                for b in range(n):
+                    bb0, bb1 = bear[i, 0, b], bear[i, 1, b]
+                    jk[a, b] += ba0 * (k2[0, 0] * bb0 + k2[0, 1] * bb1) + ba1 * (
+                        k2[1, 0] * bb0 + k2[1, 1] * bb1
+                    )
+                    jc[a, b] += cb[i] * (ba0 * bb0 + ba1 * bb1)
+    # the sun's stop at the float clearance (radial, no damping)
+    if k_stop > 0.0:
+        sz, sy = x[sun_iz], x[sun_iz + 1]
+        r = math.sqrt(sz * sz + sy * sy)
+        if r > clear_s:
+            over = r - clear_s
+            uz, uy = sz / r, sy / r
+            f[sun_iz] += k_stop * over * uz
+            f[sun_iz + 1] += k_stop * over * uy
+            energy += 0.5 * k_stop * over * over
+            if want_jac:
+                ratio = clear_s / r
+                jk[sun_iz, sun_iz] += k_stop * ((1.0 - ratio) + ratio * uz * uz)
+                jk[sun_iz + 1, sun_iz + 1] += k_stop * ((1.0 - ratio) + ratio * uy * uy)
+                jk[sun_iz, sun_iz + 1] += k_stop * ratio * uz * uy
+                jk[sun_iz + 1, sun_iz] += k_stop * ratio * uz * uy
+    return e_mesh, energy, fmesh
+
+
+@njit(cache=True)
+def _external(
+    theta: float,
+    omega: float,
+    fz_sun: float,
+    fy_sun: float,
+    grav: np.ndarray,
+    torque: np.ndarray,
+    cent: np.ndarray,
+    sun_iz: int,
+    out: np.ndarray,
+) -> None:
+    """Gravity (turning backwards in the carrier frame), torques, centrifugal, spline."""
+    c, s = math.cos(theta), math.sin(theta)
+    n = out.size
+    for i in range(n):
+        out[i] = torque[i] + omega * omega * cent[i]
+    for b in range(0, n, 3):
+        # weight -m g e^{-i theta}: z = -m g cos, y = +m g sin
+        out[b] += -grav[b] * c
+        out[b + 1] += grav[b] * s
+    out[sun_iz] += fz_sun
+    out[sun_iz + 1] += fy_sun
+
+
+@njit(cache=True)
+def integrate(
+    x0: np.ndarray,
+    mass: np.ndarray,
+    k_lin: np.ndarray,
+    k_cent: np.ndarray,
+    c_lin: np.ndarray,
+    g_unit: np.ndarray,
+    grav: np.ndarray,
+    torque: np.ndarray,
+    cent: np.ndarray,
+    p: tuple,
+    theta: np.ndarray,
+    omega: np.ndarray,
+    anchor: np.ndarray,
+    sun_force: np.ndarray,
+    dt: float,
+    every: int,
+    tol: float,
+    max_iter: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Integrate from ``x0`` (at rest) over ``theta.size - 1`` steps of ``dt``.
+
+    Parameters
+    ----------
+    k_cent : array (n, n)
+        Centrifugal softening per Ω² (diagonal -m on translations).
+    g_unit : array (n, n)
+        Coriolis matrix per Ω (skew).
+    theta, omega : arrays (n_steps + 1,)
+        Carrier angle and speed at every step.
+    anchor : array (n_steps + 1, 4)
+        Ring-centre offset in the carrier frame (z, y) and its rate.
+    sun_force : array (n_steps + 1, 2)
+        External force on the sun (the spline), N.
+    every : int
+        Record every ``every``-th step (point sampling at the output rate).
+
+    Returns
+    -------
+    xs : array (n_out, n)
+        Displacements at the recorded steps.
+    ledger : array (n_out, 4)
+        Stored energy E, and since the start the external work, the
+        excitation work (the explicit time dependence of the mesh potentials)
+        and the damping dissipation, J.
+    fm : array (n_out, n_mesh)
+        Spring part of each mesh force, N.
+    worst : int
+        Most Newton iterations any step took.
+    """
+    n = x0.size
+    n_steps = theta.size - 1
+    n_out = n_steps // every + 1
+    xs = np.empty((n_out, n))
+    ledger = np.zeros((n_out, 4))
+    n_mesh = p[0].shape[0]
+    fm = np.empty((n_out, n_mesh))
+    beta, gamma = 0.25, 0.5
+    x = x0.copy()
+    v = np.zeros(n)
+    f = np.empty(n)
+    fd = np.empty(n)
+    jk = np.empty((n, n))
+    jc = np.empty((n, n))
+    fe = np.empty(n)
+    # state at step 0
+    em, eo, fmesh = _forces(x, v, theta[0], omega[0], anchor[0], p, f, fd, jk, jc, False)
+    sun_iz = p[21]
+    _external(theta[0], omega[0], sun_force[0, 0], sun_force[0, 1], grav, torque, cent, sun_iz, fe)
+    kx = k_lin @ x + omega[0] ** 2 * (k_cent @ x)
+    rhs = fe - kx - f - fd - c_lin @ v - omega[0] * (g_unit @ v)
+    a = rhs / mass
+    e_lin = 0.5 * x @ (k_lin @ x) + 0.5 * omega[0] ** 2 * x @ (k_cent @ x)
+    energy = 0.5 * v @ (mass * v) + e_lin + em + eo
+    w_ext = 0.0
+    w_exc = 0.0
+    w_damp = 0.0
+    f_damp_old = fd + c_lin @ v
+    f_ext_old = fe.copy()
+    fmesh_old = fmesh.copy()
+    e_mesh_old = em
+    xs[0] = x
+    ledger[0, 0] = energy
+    fm[0] = fmesh
+    worst = 0
+    wmat = p[0]
+    inv_bdt2 = 1.0 / (beta * dt * dt)
+    for s in range(1, n_steps + 1):
+        th, om = theta[s], omega[s]
+        _external(th, om, sun_force[s, 0], sun_force[s, 1], grav, torque, cent, sun_iz, fe)
+        x1 = x + dt * v + 0.5 * dt * dt * a
+        it = 0
+        while True:
+            a1 = (x1 - x - dt * v) * inv_bdt2 - (0.5 / beta - 1.0) * a
+            v1 = v + dt * ((1.0 - gamma) * a + gamma * a1)
+            em, eo, fmesh = _forces(x1, v1, th, om, anchor[s], p, f, fd, jk, jc, True)
+            kx = k_lin @ x1 + om * om * (k_cent @ x1)
+            res = mass * a1 + c_lin @ v1 + om * (g_unit @ v1) + kx + f + fd - fe
+            jac = (
+                k_lin + om * om * k_cent + jk + (gamma / (beta * dt)) * (c_lin + om * g_unit + jc)
+            )
+            for i in range(n):
+                jac[i, i] += mass[i] * inv_bdt2
+            dx = np.linalg.solve(jac, res)
+            x1 = x1 - dx
+            it += 1
+            if np.max(np.abs(dx)) < tol or it >= max_iter:
+                break
+        a1 = (x1 - x - dt * v) * inv_bdt2 - (0.5 / beta - 1.0) * a
+        v1 = v + dt * ((1.0 - gamma) * a + gamma * a1)
+        em, eo, fmesh = _forces(x1, v1, th, om, anchor[s], p, f, fd, jk, jc, False)
+        worst = max(worst, it)
+        dxs = x1 - x
+        kx = k_lin @ x1 + om * om * (k_cent @ x1)
+        f_damp = fd + c_lin @ v1
+        # the work ledger, in the integrator's own discrete form
+        w_ext += 0.5 * dxs @ (fe + f_ext_old)
+        w_damp += 0.5 * dxs @ (f_damp + f_damp_old)
+        # what the mesh potentials changed beyond the work of their forces
+        dmech = 0.0
+        for j in range(n_mesh):
+            wd = 0.0
+            for i in range(n):
+                wd += wmat[j, i] * dxs[i]
+            dmech += wd * 0.5 * (fmesh[j] + fmesh_old[j])
+        w_exc += em - e_mesh_old - dmech
+        x, v, a = x1, v1, a1
+        f_damp_old = f_damp
+        f_ext_old = fe.copy()
+        fmesh_old = fmesh.copy()
+        e_mesh_old = em
+        if s % every == 0:
+            k = s // every
+            xs[k] = x
+            fm[k] = fmesh
+            e_lin = 0.5 * x @ (k_lin @ x) + 0.5 * om * om * x @ (k_cent @ x)
+            ledger[k, 0] = 0.5 * v @ (mass * v) + e_lin + em + eo
+            ledger[k, 1] = w_ext
+            ledger[k, 2] = w_exc
+            ledger[k, 3] = w_damp
+    return xs, ledger, fm, worst
