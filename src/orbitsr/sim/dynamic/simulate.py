@@ -180,8 +180,11 @@ def respond(
     kappa = 2 * case.stage.support_N_per_m / (npl * kp)
     if st.fidelity == "flexible":
         tilt = structure_response(moment, fine_fs, st.natural_frequency_hz, st.damping_ratio)
+        # mode shape: in the float limit the sun moves e^{2iα} q / (1 + κ) for a
+        # carrier shift q against the ring, so this q moves it by c·H·M, as the
+        # quasi-static model's flexible structure does
         gain = st.compliance_um_per_kNm * UM / 1e3 * (1 + kappa)
-        q = -1j * gain * tilt  # carrier displacement against the ring
+        q = gain * np.exp(-2j * alpha) * tilt
     else:
         tilt = moment
         q = np.zeros(tf.size, complex)
