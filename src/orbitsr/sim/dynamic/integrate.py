@@ -43,17 +43,17 @@ def _static(stage: Stage, kernel: object, theta: float, omega: float, anchor: np
         p[21], fe,
     )  # fmt: skip
     v = np.zeros(n)
-    # a first guess with every bearing closed in its loaded direction
     k_eff = stage.k_lin + omega**2 * stage.k_cent
-    for _ in range(100):
+    # pseudo-transient Newton: the mass term keeps the matrix regular while
+    # contacts are open, and fades as the iteration settles
+    relax = stage.mass / 1e-3**2
+    for it in range(400):
         kernel._forces(x, v, theta, omega, anchor, p, f, fd, jk, jc, True)  # type: ignore[attr-defined]
         res = k_eff @ x + f - fe
-        jac = k_eff + jk
-        # a contact not yet closed gives no stiffness: keep the matrix regular
-        jac = jac + np.diag(np.where(np.diag(jac) <= 0, 1e6, 0.0))
+        jac = k_eff + jk + np.diag(relax * (0.5 ** min(it, 60)))
         dx = np.linalg.solve(jac, res)
         x = x - dx
-        if np.abs(dx).max() < 1e-14:
+        if np.abs(dx).max() < 1e-14 and it > 60:
             break
     return x
 

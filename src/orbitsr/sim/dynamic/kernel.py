@@ -24,7 +24,9 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["integrate"]
+__all__ = ["SMOOTH", "integrate"]
+
+SMOOTH = 1e-6  # m: contacts close over 1 µm (C1), so Newton converges through them
 
 
 @njit(cache=True)
@@ -78,14 +80,33 @@ def _mesh_state(
 
 
 @njit(cache=True)
-def _dead_zone(d: float, b: float) -> tuple[float, float, float, bool]:
-    """Backlash: (elastic stretch, its slope, potential per unit k, in contact)."""
-    if d > 0.0:
-        return d, 1.0, 0.5 * d * d, True
-    if d < -b:
-        e = d + b
-        return e, 1.0, 0.5 * e * e, True
-    return 0.0, 0.0, 0.0, False
+def _ramp(o: float, s: float) -> tuple[float, float, float]:
+    """A contact's stretch past closure ``o``, rounded over the first ``s`` (C1).
+
+    Returns (effective stretch g, dg/do, potential per unit stiffness). Past
+    ``s`` the contact is linear, shifted by s/2; the rounding only lets Newton
+    converge where a contact opens and closes (s is 1 µm against
+    deflections of tens of µm).
+    """
+    if o <= 0.0:
+        return 0.0, 0.0, 0.0
+    if o < s:
+        return 0.5 * o * o / s, o / s, o * o * o / (6.0 * s)
+    return o - 0.5 * s, 1.0, 0.5 * o * o - 0.5 * s * o + s * s / 6.0
+
+
+@njit(cache=True)
+def _dead_zone(d: float, b: float, s: float) -> tuple[float, float, float, float]:
+    """Backlash: (elastic force per unit k, its slope, potential per unit k, contact share).
+
+    The front flank closes at d = 0, the back flank at d = −b; between them
+    the teeth do not touch.
+    """
+    if d > -0.5 * b:
+        g, slope, h = _ramp(d, s)
+        return g, slope, h, slope
+    g, slope, h = _ramp(-(d + b), s)
+    return -g, slope, h, slope
 
 
 @njit(cache=True)
@@ -150,20 +171,21 @@ def _forces(
             run_ratio, anc_re, anc_im, mesh_ratio, phase0, duty, k_hi, k_lo,
         )  # fmt: skip
         k = kmean[j] * kf
-        e, slope, h, touch = _dead_zone(d, backlash[j])
+        e, slope, h, share = _dead_zone(d, backlash[j], SMOOTH)
         fs = k * e
-        fdamp = cmesh[j] * dd if touch else 0.0
+        # damping acts while the teeth touch, faded in with the contact
+        fdamp = cmesh[j] * dd * share
         fmesh[j] = fs
         e_mesh += k * h
         for i in range(n):
             f[i] += w[j, i] * fs
             fd[i] += w[j, i] * fdamp
-        if want_jac and touch:
+        if want_jac and share > 0.0:
             for a in range(n):
                 if w[j, a] != 0.0:
                     for b in range(n):
                         jk[a, b] += k * slope * w[j, a] * w[j, b]
-                        jc[a, b] += cmesh[j] * w[j, a] * w[j, b]
+                        jc[a, b] += cmesh[j] * share * w[j, a] * w[j, b]
     # planet bearings: isotropic, radial clearance, contact on closure
     for i in range(bear.shape[0]):
         dz = -pin[i, 0]
@@ -176,21 +198,22 @@ def _forces(
             vz += bear[i, 0, a] * v[a]
             vy += bear[i, 1, a] * v[a]
         r = math.sqrt(dz * dz + dy * dy)
-        if r <= clear_b[i]:
+        g, slope, h = _ramp(r - clear_b[i], SMOOTH)
+        if slope == 0.0 or r == 0.0:
             continue
-        over = r - clear_b[i]
         uz, uy = dz / r, dy / r
-        fz, fy = kb[i] * over * uz, kb[i] * over * uy
-        energy += 0.5 * kb[i] * over * over
+        fz, fy = kb[i] * g * uz, kb[i] * g * uy
+        energy += kb[i] * h
         for a in range(n):
             f[a] += bear[i, 0, a] * fz + bear[i, 1, a] * fy
-            fd[a] += cb[i] * (bear[i, 0, a] * vz + bear[i, 1, a] * vy)
+            fd[a] += cb[i] * slope * (bear[i, 0, a] * vz + bear[i, 1, a] * vy)
         if want_jac:
-            ratio = clear_b[i] / r
+            # d(g u)/dd = slope u u^T + (g / r)(I − u u^T)
+            gr = g / r
             k2 = np.empty((2, 2))
-            k2[0, 0] = kb[i] * ((1.0 - ratio) + ratio * uz * uz)
-            k2[1, 1] = kb[i] * ((1.0 - ratio) + ratio * uy * uy)
-            k2[0, 1] = kb[i] * ratio * uz * uy
+            k2[0, 0] = kb[i] * (slope * uz * uz + gr * (1.0 - uz * uz))
+            k2[1, 1] = kb[i] * (slope * uy * uy + gr * (1.0 - uy * uy))
+            k2[0, 1] = kb[i] * (slope - gr) * uz * uy
             k2[1, 0] = k2[0, 1]
             for a in range(n):
                 ba0, ba1 = bear[i, 0, a], bear[i, 1, a]
@@ -201,23 +224,23 @@ def _forces(
                     jk[a, b] += ba0 * (k2[0, 0] * bb0 + k2[0, 1] * bb1) + ba1 * (
                         k2[1, 0] * bb0 + k2[1, 1] * bb1
                     )
-                    jc[a, b] += cb[i] * (ba0 * bb0 + ba1 * bb1)
+                    jc[a, b] += cb[i] * slope * (ba0 * bb0 + ba1 * bb1)
     # the sun's stop at the float clearance (radial, no damping)
     if k_stop > 0.0:
         sz, sy = x[sun_iz], x[sun_iz + 1]
         r = math.sqrt(sz * sz + sy * sy)
-        if r > clear_s:
-            over = r - clear_s
+        g, slope, h = _ramp(r - clear_s, SMOOTH)
+        if slope > 0.0:
             uz, uy = sz / r, sy / r
-            f[sun_iz] += k_stop * over * uz
-            f[sun_iz + 1] += k_stop * over * uy
-            energy += 0.5 * k_stop * over * over
+            f[sun_iz] += k_stop * g * uz
+            f[sun_iz + 1] += k_stop * g * uy
+            energy += k_stop * h
             if want_jac:
-                ratio = clear_s / r
-                jk[sun_iz, sun_iz] += k_stop * ((1.0 - ratio) + ratio * uz * uz)
-                jk[sun_iz + 1, sun_iz + 1] += k_stop * ((1.0 - ratio) + ratio * uy * uy)
-                jk[sun_iz, sun_iz + 1] += k_stop * ratio * uz * uy
-                jk[sun_iz + 1, sun_iz] += k_stop * ratio * uz * uy
+                gr = g / r
+                jk[sun_iz, sun_iz] += k_stop * (slope * uz * uz + gr * (1.0 - uz * uz))
+                jk[sun_iz + 1, sun_iz + 1] += k_stop * (slope * uy * uy + gr * (1.0 - uy * uy))
+                jk[sun_iz, sun_iz + 1] += k_stop * (slope - gr) * uz * uy
+                jk[sun_iz + 1, sun_iz] += k_stop * (slope - gr) * uz * uy
     return e_mesh, energy, fmesh
 
 
@@ -339,21 +362,34 @@ def integrate(
         _external(th, om, sun_force[s, 0], sun_force[s, 1], grav, torque, cent, sun_iz, fe)
         x1 = x + dt * v + 0.5 * dt * dt * a
         it = 0
+        cuts = 0
+        prev = np.inf
+        step = np.zeros(n)
         while True:
             a1 = (x1 - x - dt * v) * inv_bdt2 - (0.5 / beta - 1.0) * a
             v1 = v + dt * ((1.0 - gamma) * a + gamma * a1)
             em, eo, fmesh = _forces(x1, v1, th, om, anchor[s], p, f, fd, jk, jc, True)
             kx = k_lin @ x1 + om * om * (k_cent @ x1)
             res = mass * a1 + c_lin @ v1 + om * (g_unit @ v1) + kx + f + fd - fe
+            norm = np.sqrt(res @ res)
+            # a contact that opens or closes can make a full Newton step
+            # overshoot: back off along it (halving) until the residual falls
+            if norm > prev and norm > 1e-3 and cuts < 20:
+                step *= 0.5
+                x1 = x1 + step
+                cuts += 1
+                continue
+            cuts = 0
+            prev = norm
             jac = (
                 k_lin + om * om * k_cent + jk + (gamma / (beta * dt)) * (c_lin + om * g_unit + jc)
             )
             for i in range(n):
                 jac[i, i] += mass[i] * inv_bdt2
-            dx = np.linalg.solve(jac, res)
-            x1 = x1 - dx
+            step = np.linalg.solve(jac, res)
+            x1 = x1 - step
             it += 1
-            if np.max(np.abs(dx)) < tol or it >= max_iter:
+            if np.max(np.abs(step)) < tol or it >= max_iter:
                 break
         a1 = (x1 - x - dt * v) * inv_bdt2 - (0.5 / beta - 1.0) * a
         v1 = v + dt * ((1.0 - gamma) * a + gamma * a1)

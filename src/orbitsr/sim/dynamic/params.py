@@ -125,7 +125,7 @@ class DynamicSpec:
     steps_per_mesh: float = 20.0
     warmup_s: float = 1.0
     truth_revolutions: float = 4.0
-    newton_tol_m: float = 1e-13
+    newton_tol_m: float = 1e-11
 
     def __post_init__(self) -> None:
         for name in (
