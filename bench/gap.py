@@ -1,145 +1,226 @@
-"""Gap diagnosis checked on data whose effect was withheld; writes docs/benchmarks.md.
+"""Gap diagnosis on pairs orbitsr's simulator did not make; writes docs/benchmarks.md.
 
-Usage: ``python bench/gap.py [--seeds 2] [--seconds 300]``.
+Usage: ``python bench/gap.py [--seeds 2] [--seconds 300] [--keep DIR]``.
 
-For every effect of the library: "measured" runs are ``grc-rated`` with every
-effect on (2 µm and 4 µm probe noise); "simulated" runs are the same physics
-with that one effect withheld (``withheld-<effect>``; a rigid structure for
-``structural_flexibility``; ζ = 0.05 for ``insufficient_damping``), plus
-realistic model error: a complex gain of 1 ± 3 % and ± 0.03 rad, and spurious
-4p and 6p lines of 0.2-0.5 µm. The held-out pair is the same at 14.7 rpm.
-Prints and records identification accuracy (the withheld effect ranked first;
-in the top three) and the held-out shrink of the recommended combination.
-Targets (issue 8): first in ≥ 95 % of cases; median held-out shrink ≥ 80 %.
+The pairs come from ``tests/independent/phasorgen.py``, a generator written
+apart from ``orbitsr.sim`` (it does not import orbitsr): a measured run with
+every effect, white and coloured probe noise and dropouts, and a simulated run
+with one effect withheld plus ordinary model errors (the carrier runout 12 %
+too large, every line 0.05 rad late, per-line gain and phase errors and
+spurious 4p/6p lines drawn independently for every pair), or a simulation
+whose only fault is a shaft angle running behind (``offset_only``) or
+spurious under-damped lines (``spurious_only``). Training pairs at 22.1 rpm,
+held-out pairs at 14.7 rpm and another non-torque load (−200/0/+200 kN); the
+load-driven effects train at −200 (and 0) kN and are judged at +200 kN.
+
+Every figure is printed beside the naive baseline run on the same pairs
+(subtract the phasors, add the training difference to the held-out
+simulation; it names the line with the largest training difference):
+
+- withheld effect first among the missing effects (the baseline: its
+  largest-difference line is the withheld effect's main line);
+- absolute held-out shrink 1 − after/before of the orbit gap in m (median,
+  minimum), and the same above the noise floor;
+- offset-only and spurious-only pairs named as such with no missing effect
+  recommended (the baseline names no cause: 0 %).
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 from _docs import update_section
 
-from orbitsr import Kinematics
-from orbitsr.diagnose import EFFECTS, gap
-from orbitsr.sim import load_case, simulate
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-HELDOUT_RPM = 14.7
-
-
-def model_case(effect: str):
-    if effect == "structural_flexibility":
-        case = load_case("withheld-structural_flexibility")
-    elif effect == "insufficient_damping":
-        case = load_case("withheld-carrier_runout")
-        case.sources["carrier_runout"].enabled = True
-        case.structure.damping_ratio = 0.05
-    else:
-        case = load_case(f"withheld-{effect}")
-    return case
+from orbitsr import open_run
+from orbitsr.diagnose import gap
+from tests.independent import phasorgen
 
 
-def with_model_error(run, rng):
-    """A few % gain and phase error and spurious even harmonics, as a real model has."""
-    kin = Kinematics.from_run(run)
-    g = (1 + rng.uniform(-0.03, 0.03)) * np.exp(1j * rng.uniform(-0.03, 0.03))
-    w = g * (run.sun_z + 1j * run.sun_y)
-    for order in (4, 6):
-        amp = rng.uniform(0.2e-6, 0.5e-6) * np.exp(1j * rng.uniform(-np.pi, np.pi))
-        w = w + amp * np.exp(1j * order * kin.carrier_angle)
-    return run.with_data(data={"/sun/y": w.imag, "/sun/z": w.real})
+def main_line(case: phasorgen.Case) -> str | None:
+    """The line where the withheld effect puts most of its measured motion."""
+    contrib = case.train[0].truth["contributions"]["measured"].get(case.withheld or "", {})
+    best, size = None, 0.0
+    for label, (f, b) in contrib.items():
+        if label == "dc":
+            continue
+        e = abs(f) ** 2 + abs(b) ** 2
+        if e > size:
+            best, size = label, e
+    return best if size > (0.05e-6) ** 2 else None
 
 
-def one_case(effect: str, seed: int, noise: float, seconds: float):
-    rng = np.random.default_rng(1000 + seed)
-    meas = load_case("grc-rated")
-    meas_ho = load_case("grc-rated")
-    meas_ho.operating.rpm = HELDOUT_RPM
-    model, model_ho = model_case(effect), model_case(effect)
-    model_ho.operating.rpm = HELDOUT_RPM
-    m = simulate(meas, seconds=seconds, seed=seed, probe_noise_um=noise).run
-    hm = simulate(
-        meas_ho, seconds=seconds * 22.1 / HELDOUT_RPM, seed=seed + 50, probe_noise_um=noise
-    ).run
-    err_seed = rng.integers(1 << 30)
-    s = with_model_error(
-        simulate(model, seconds=seconds, seed=seed).run, np.random.default_rng(err_seed)
+def irreducible(case: phasorgen.Case) -> float:
+    """Held-out gap left by the model's per-line random errors alone (drawn per pair), m.
+
+    What would remain if every systematic error were corrected and the withheld
+    effect added exactly: no cause can carry a per-pair random error over.
+    """
+    total = []
+    for p in case.heldout:
+        factors = p.truth["model_errors"]["line_factor"]
+        e = 0.0
+        for label, comp in p.truth["components"].items():
+            if label in factors:
+                for d in (0, 1):
+                    e += abs(comp["measured"][d] * (factors[label][d] - 1)) ** 2
+        total.append(e)
+    return float(np.sqrt(np.mean(total)))
+
+
+def _canon(label: str) -> str:
+    return {
+        "mesh_sideband_minus_1p": "mesh_sideband_minus",
+        "mesh_sideband_plus_1p": "mesh_sideband_plus",
+    }.get(label, label)
+
+
+def run_case(case: phasorgen.Case) -> dict:
+    t0 = time.perf_counter()
+    train = [(open_run(p.measured), open_run(p.simulated)) for p in case.train]
+    held = [(open_run(p.measured), open_run(p.simulated)) for p in case.heldout]
+    result = gap(*train[0], heldout=held, train=train[1:])
+    doc = result.to_dict()
+    rec_kinds = {c["kind"] for c in doc["causes"] if c["recommended"]}
+    g, b = doc["gap"], doc["baseline"]
+    row = {
+        "case": case.name,
+        "kind": case.kind,
+        "withheld": case.withheld,
+        "first_missing": result.first_missing_effect,
+        "recommended": doc["recommended"],
+        "missing_recommended": "missing_effect" in rec_kinds,
+        "before": g["heldout_before_m"],
+        "after": g["heldout_after_m"],
+        "floor": g["noise_floor_m"],
+        "shrink": g["heldout_shrink"],
+        "shrink_above_floor": g["heldout_shrink_above_floor"],
+        "baseline_after": b["heldout_after_m"],
+        "baseline_shrink": b["heldout_shrink"],
+        "baseline_first": _canon(b["largest_difference"]),
+        "main_line": main_line(case),
+        "irreducible": irreducible(case),
+        "seconds": time.perf_counter() - t0,
+    }
+    floor, before = row["floor"], row["before"]
+    row["baseline_shrink_above_floor"] = (
+        (before - row["baseline_after"]) / (before - floor) if before > floor else 0.0
     )
-    hs = with_model_error(
-        simulate(model_ho, seconds=seconds * 22.1 / HELDOUT_RPM, seed=seed).run,
-        np.random.default_rng(err_seed),
+    if case.kind == "offset_only":
+        row["named"] = "angle_offset" in doc["recommended"] and not row["missing_recommended"]
+    elif case.kind == "spurious_only":
+        row["named"] = "spurious_in_simulation" in rec_kinds and not row["missing_recommended"]
+    return row
+
+
+def summarise(rows: list[dict]) -> tuple[str, list[str]]:
+    withheld = [r for r in rows if r["kind"] == "withheld"]
+    special = [r for r in rows if r["kind"] != "withheld"]
+    first = sum(r["first_missing"] == r["withheld"] for r in withheld)
+    base_first = sum(
+        r["main_line"] is not None and r["baseline_first"] == r["main_line"] for r in withheld
     )
-    return gap(m, s, heldout=(hm, hs)).to_dict()
+    named = sum(bool(r.get("named")) for r in special)
+    ours = [r["shrink"] for r in withheld]
+    base = [r["baseline_shrink"] for r in withheld]
+    ours_f = [r["shrink_above_floor"] for r in withheld]
+    base_f = [r["baseline_shrink_above_floor"] for r in withheld]
+    nw, ns = len(withheld), len(special)
+    lines = [
+        "| figure | orbitsr gap | naive baseline | target |",
+        "|---|---|---|---|",
+        f"| withheld effect first among missing effects | {first}/{nw} ({100 * first / nw:.0f} %) "
+        f"| {base_first}/{nw} ({100 * base_first / nw:.0f} %) | ≥ 95 % |",
+        f"| absolute held-out shrink, median | {100 * statistics.median(ours):.1f} % "
+        f"| {100 * statistics.median(base):.1f} % | |",
+        f"| absolute held-out shrink, minimum | {100 * min(ours):.1f} % "
+        f"| {100 * min(base):.1f} % | |",
+        f"| shrink of the gap above the noise floor, median | "
+        f"{100 * statistics.median(ours_f):.1f} % | {100 * statistics.median(base_f):.1f} % "
+        "| ≥ 80 % |",
+        f"| offset-only and spurious-only named as such, no missing effect recommended "
+        f"| {named}/{ns} ({100 * named / max(ns, 1):.0f} %) | 0/{ns} (0 %) | ≥ 95 % |",
+    ]
+    summary = (
+        f"withheld first {first}/{nw} (baseline {base_first}/{nw}); median absolute held-out "
+        f"shrink {100 * statistics.median(ours):.1f} % (baseline "
+        f"{100 * statistics.median(base):.1f} %), min {100 * min(ours):.1f} % (baseline "
+        f"{100 * min(base):.1f} %); offset/spurious named {named}/{ns}"
+    )
+    return summary, lines
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seeds", type=int, default=2)
     parser.add_argument("--seconds", type=float, default=300.0)
+    parser.add_argument(
+        "--keep", type=Path, help="write the generated runs here (else a temp dir)"
+    )
+    parser.add_argument("--no-docs", action="store_true", help="do not update docs/benchmarks.md")
+    parser.add_argument(
+        "--only", nargs="*", help="run only cases whose name contains one of these"
+    )
     args = parser.parse_args()
-    rows, first, top3, shrinks, times = [], 0, 0, [], []
-    for effect in [e.name for e in EFFECTS]:
-        for seed in range(args.seeds):
-            for noise in (2.0, 4.0):
-                t0 = time.perf_counter()
-                doc = one_case(effect, seed, noise, args.seconds)
-                times.append(time.perf_counter() - t0)
-                ranking = [c["effect"] for c in doc["causes"]]
-                rank = ranking.index(effect) + 1 if effect in ranking else None
-                first += rank == 1
-                top3 += rank is not None and rank <= 3
-                shrinks.append(doc["gap"]["heldout_shrink"])
-                rows.append(
-                    (
-                        effect,
-                        seed,
-                        noise,
-                        rank,
-                        ranking[0],
-                        doc["recommended"],
-                        doc["gap"]["heldout_shrink"],
-                    )
-                )
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        out = args.keep or Path(tmp)
+        for case in phasorgen.standard_suite(out, seeds=args.seeds, seconds=args.seconds):
+            if not args.only or any(o in case.name for o in args.only):
+                row = run_case(case)
+                rows.append(row)
                 print(
-                    f"{effect:28s} seed {seed} noise {noise:g}: rank {rank}, first {ranking[0]}, "
-                    f"recommended {doc['recommended']}, held-out shrink {shrinks[-1]:.3f}",
+                    f"{row['case']:44s} first {row['first_missing']!s:26s} "
+                    f"held-out {row['before'] * 1e6:7.2f} -> {row['after'] * 1e6:6.2f} um "
+                    f"(baseline {row['baseline_after'] * 1e6:6.2f}, floor "
+                    f"{row['floor'] * 1e6:.2f}, per-line error {row['irreducible'] * 1e6:.2f}) "
+                    f"{row.get('named', '')} "
+                    f"rec {','.join(row['recommended'])} [{row['seconds']:.1f} s]",
                     flush=True,
                 )
-    n = len(rows)
-    table = [
-        "| withheld effect | seed | noise µm | rank | ranked first | recommended "
-        "| held-out shrink |",
+            for p in (*case.train, *case.heldout):
+                for f in (p.measured, p.simulated):
+                    if not args.keep:
+                        f.unlink(missing_ok=True)
+    summary, table = summarise(rows)
+    print(summary)
+    per_case = [
+        "| case | first missing effect | recommended | held-out before → after µm "
+        "| floor µm | per-line random model error µm | baseline after µm |",
         "|---|---|---|---|---|---|---|",
     ]
-    for effect, seed, noise, rank, top, rec, sh in rows:
-        table.append(
-            f"| {effect} | {seed} | {noise:g} | {rank} | {top} | {', '.join(rec)} | {sh:.3f} |"
+    for r in rows:
+        per_case.append(
+            f"| {r['case']} | {r['first_missing']} | {', '.join(r['recommended'])} | "
+            f"{r['before'] * 1e6:.2f} → {r['after'] * 1e6:.2f} | {r['floor'] * 1e6:.2f} | "
+            f"{r['irreducible'] * 1e6:.2f} | {r['baseline_after'] * 1e6:.2f} |"
         )
-    summary = (
-        f"Identification: first in {first}/{n} ({100 * first / n:.0f} %), top three in "
-        f"{top3}/{n} ({100 * top3 / n:.0f} %); median held-out shrink of the recommended "
-        f"combination {100 * statistics.median(shrinks):.1f} % (min {100 * min(shrinks):.1f} %); "
-        f"median {statistics.median(times):.1f} s per diagnosis."
-    )
+    times = [r["seconds"] for r in rows]
     body = "\n".join(
         [
-            "## Gap diagnosis (`bench/gap.py`)",
+            "## Gap diagnosis out of distribution (`bench/gap.py`)",
             "",
-            f"Measured {time.strftime('%Y-%m-%d')} on this machine: {n} cases "
-            f"({len(EFFECTS)} effects × "
-            f"{args.seeds} seeds × 2 noise levels), {args.seconds:g} s runs, held-out pair at "
-            f"{HELDOUT_RPM} rpm, model error on every simulated run (gain 1 ± 3 %, ± 0.03 rad, "
-            "spurious 4p and 6p). Shrink is of the relative deterministic gap (see docs/gap.md).",
-            "",
-            summary,
+            f"Measured {time.strftime('%Y-%m-%d')} on this machine: {len(rows)} cases from the "
+            f"independent generator `tests/independent/phasorgen.py` ({args.seeds} seeds, "
+            f"{args.seconds:g} s at 22.1 rpm, held-out at 14.7 rpm and another non-torque "
+            "load). Gaps are the absolute RMS orbit gap of the deterministic lines, m; "
+            f"median {statistics.median(times):.1f} s per diagnosis.",
             "",
             *table,
+            "",
+            *per_case,
         ]
     )
-    update_section("gap", body)
-    print(summary)
+    if not args.no_docs:
+        update_section("gap", body)
+    print(np.round([r["shrink"] for r in rows], 3).tolist())
 
 
 if __name__ == "__main__":

@@ -24,6 +24,7 @@ __all__ = ["CHANNELS", "SOURCES", "SUN_FRAMES", "ChannelSpec", "Gearbox", "Run",
 
 SOURCES = ("measured", "simulated", "synthetic")
 SUN_FRAMES = ("carrier", "fixed")
+BENDING_FRAMES = ("rotating", "fixed")
 
 
 @dataclass(frozen=True)
@@ -220,6 +221,9 @@ class Run:
         The root attributes of the contract.
     sun_frame : {"carrier", "fixed"}
         Where the sun probes are mounted.
+    bending_frame : {"rotating", "fixed"}
+        Frame of ``/loads/bending_*``: gauges on the turning main shaft (the
+        default; a fixed rotor moment shows at 1p) or fixed in the housing.
     name : str
         Used in messages; the file name for runs read from disk.
 
@@ -240,6 +244,7 @@ class Run:
     description: str | None = None
     sun_frame: str = "carrier"
     name: str = "<memory>"
+    bending_frame: str = "rotating"
 
     def __post_init__(self) -> None:
         self._validate()
@@ -267,6 +272,12 @@ class Run:
                 "/sun frame",
                 f"is '{self.sun_frame}': expected 'carrier' or 'fixed'."
                 + did_you_mean(self.sun_frame, SUN_FRAMES),
+            )
+        if self.bending_frame not in BENDING_FRAMES:
+            raise self._fail(
+                "/loads bending_frame",
+                f"is '{self.bending_frame}': expected 'rotating' or 'fixed'."
+                + did_you_mean(self.bending_frame, BENDING_FRAMES),
             )
         if self.non_torque_load_kN is not None:
             load = float(self.non_torque_load_kN)
@@ -454,6 +465,7 @@ class Run:
             "description": self.description,
             "sun_frame": self.sun_frame,
             "name": self.name,
+            "bending_frame": self.bending_frame,
         }
         new_data = changes.pop("data", None)
         if new_data:

@@ -45,7 +45,7 @@ class Quantity:
         )
 
 
-_NM = {"N·m": 1.0, "N*m": 1.0, "N.m": 1.0, "Nm": 1.0, "N m": 1.0}
+_NM = {"N·m": 1.0, "N*m": 1.0, "N.m": 1.0, "Nm": 1.0, "N m": 1.0, "kN·m": 1e3}
 
 QUANTITIES: dict[str, Quantity] = {
     "length": Quantity("length", "m", "m", {"m": 1.0, "um": 1e-6, "mm": 1e-3}),

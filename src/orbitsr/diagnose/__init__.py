@@ -1,7 +1,19 @@
-"""Sim-to-real gap diagnosis: where, which unmodelled effect, how far it shrinks."""
+"""Sim-to-real gap diagnosis: where, which cause, how far the absolute gap shrinks."""
 
-from orbitsr.diagnose.effects import EFFECTS, Effect
-from orbitsr.diagnose.gap import GAP_SCHEMA, GapResult, gap
-from orbitsr.diagnose.pair import GapError, Pair
+from orbitsr.diagnose.causes import KINDS, Cause
+from orbitsr.diagnose.decompose import OperatingPoint, Pair, operating_point
+from orbitsr.diagnose.gap import GAP_SCHEMA, GapResult, gap, naive_baseline
+from orbitsr.exceptions import GapError
 
-__all__ = ["EFFECTS", "GAP_SCHEMA", "Effect", "GapError", "GapResult", "Pair", "gap"]
+__all__ = [
+    "GAP_SCHEMA",
+    "KINDS",
+    "Cause",
+    "GapError",
+    "GapResult",
+    "OperatingPoint",
+    "Pair",
+    "gap",
+    "naive_baseline",
+    "operating_point",
+]

@@ -1,23 +1,18 @@
-"""``orbitsr.gap``: where a simulation departs from a measurement, why, and how far it shrinks.
+"""``orbitsr.gap``: where a simulation departs from a measurement, which cause, how far it shrinks.
 
-1. *Where*: both runs on the same components; per channel and component the
-   measured and simulated amplitude, the phase error and the share of the
-   deterministic gap; the load share per planet; the broadband noise no model
-   term can close; the gap in time windows.
-2. *Which effect*: every effect of :data:`~orbitsr.diagnose.effects.EFFECTS`
-   is fitted on the training pair and scored by how much of the held-out
-   pair's gap it closes; an open search (discovery on measured − simulated)
-   finds lines outside the library.
-3. *How far*: the greedy combination of effects (fitted on the training
-   pair; each step the effect that closes most gap on the worse of the two
-   pairs, so only effects that carry over are recommended) and the gap
-   before and after it, on both pairs.
-
-The gap that is scored is the *relative* deterministic gap: the sum over
-components of the squared difference over the component's own size, so a
-wholly missing 0.8 µm mesh line counts as much as a wholly missing 50 µm
-1p, and a 3 % gain error on the 1p counts 0.0009. Shrink = the fraction of it
-closed. The absolute RMS orbit gap (m) is reported alongside.
+1. *Where* (:mod:`~orbitsr.diagnose.where`): every line of every pair per
+   whirl and channel, measured and simulated phasor, their difference with a
+   standard error that holds under coloured residuals, a z-score and a status;
+   the load share per planet and row.
+2. *Which cause* (:mod:`~orbitsr.diagnose.causes`,
+   :mod:`~orbitsr.diagnose.search`): hypotheses of four kinds with few
+   physical parameters, fitted on the training pair(s), ranked by the
+   SE-weighted χ² of the held-out gap that remains plus a penalty per
+   parameter; causes the pairs cannot tell apart are reported together, with
+   the run that would separate them.
+3. *How far*: the recommended causes applied; the absolute held-out orbit gap
+   before and after (m), the noise floor, and the shrink 1 − after/before.
+   The naive phasor-difference baseline is reported beside it.
 """
 
 from __future__ import annotations
@@ -29,59 +24,57 @@ from typing import Any
 
 import numpy as np
 
-from orbitsr.diagnose.effects import EFFECTS, Effect, base_label, orbit_gap, relative_gap
-from orbitsr.diagnose.pair import (
+from orbitsr.diagnose.causes import Cause, Context, candidate_causes
+from orbitsr.diagnose.decompose import (
     Pair,
     check_pair,
-    decompose,
+    decompose_pair,
     overlap,
     split_in_time,
-    terms_of,
+    terms_for,
 )
+from orbitsr.diagnose.search import ModelFit, Ranking, Search, rank
+from orbitsr.diagnose.where import load_rows, present, where_rows
 from orbitsr.discover import discover
+from orbitsr.exceptions import GapError
 from orbitsr.io.jsonout import dump_json
 from orbitsr.run import Run
 
 __all__ = ["GAP_SCHEMA", "GapResult", "gap"]
 
-GAP_SCHEMA = "orbitsr.gap/1"
-# an effect joins the recommendation if it closes at least this share of the training gap
-MIN_GAIN = 0.02
-N_WINDOWS = 4
-
-
-def _g(pair: Pair) -> float:
-    return float(sum(relative_gap(pair).values()))
-
-
-def _shrink(before: float, after: float) -> float:
-    return 0.0 if before <= 0 else float(min(max(1.0 - after / before, 0.0), 1.0))
+GAP_SCHEMA = "orbitsr.gap/2"
+INDISTINGUISHABLE = 10.0  # score units
+EXCESS_RATIO = 2.0
 
 
 @dataclass
 class GapResult:
-    """What :func:`gap` found; ``to_dict()`` is the ``orbitsr.gap/1`` document."""
+    """What :func:`gap` found; ``to_dict()`` is the ``orbitsr.gap/2`` document."""
 
+    runs: list[dict[str, Any]]
     where: list[dict[str, Any]]
     loadshare_where: list[dict[str, Any]]
     causes: list[dict[str, Any]]
     recommended: list[str]
     gap: dict[str, Any]
+    baseline: dict[str, Any]
     open_search: list[dict[str, Any]]
-    windows: list[dict[str, Any]]
     heldout: str
+    pairs: list[Pair] = field(repr=False, default_factory=list)
+    ranking: Ranking | None = field(repr=False, default=None)
     notes: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "schema": GAP_SCHEMA,
+            "runs": self.runs,
             "where": self.where,
+            "loadshare_where": self.loadshare_where,
             "causes": self.causes,
             "recommended": self.recommended,
             "gap": self.gap,
-            "loadshare_where": self.loadshare_where,
+            "baseline": self.baseline,
             "open_search": self.open_search,
-            "windows": self.windows,
             "heldout": self.heldout,
             "notes": self.notes,
         }
@@ -89,101 +82,258 @@ class GapResult:
     def to_json(self, path: str | Path | None = None) -> str:
         return dump_json(self.to_dict(), path)
 
+    @property
+    def first_missing_effect(self) -> str | None:
+        """The best-ranked missing effect (None if no cause is a missing effect)."""
+        return next(
+            (
+                c["effect"]
+                for c in self.causes
+                if c["kind"] == "missing_effect" and c["physical"] and c["evidence"] > 0
+            ),
+            None,
+        )
 
-def _where(pair: Pair) -> list[dict[str, Any]]:
-    rows = []
-    for k in pair.measured:
-        (fm, bm), (fs, bs) = pair.measured[k], pair.simulated[k]
-        for channel, zm, zs in (
-            ("z", fm + np.conj(bm), fs + np.conj(bs)),
-            ("y", fm - np.conj(bm), fs - np.conj(bs)),
+
+# -- the orbit gap in metres ------------------------------------------------
+
+
+def orbit_gap(diff: np.ndarray) -> float:
+    """RMS distance between two orbits' deterministic parts: √Σ|ΔF|² + |ΔB|², m."""
+    return float(math.sqrt(np.sum(np.abs(diff) ** 2)))
+
+
+def _rms(values: list[float]) -> float:
+    return float(math.sqrt(sum(v * v for v in values) / len(values))) if values else 0.0
+
+
+def _floor(pair: Pair) -> float:
+    """Expected orbit gap of a perfect model: the phasors' own estimation error, m."""
+    return float(math.sqrt(np.sum(2.0 * pair.difference_var)))
+
+
+def _relative(pair: Pair, diff: np.ndarray) -> float:
+    """Σ over lines of |Δ|² over the line's own size (a wholly missing line counts 1)."""
+    m, s = pair.measured.phasor, pair.simulated.phasor
+    size = np.maximum(np.sum(np.abs(m) ** 2, axis=1), np.sum(np.abs(s) ** 2, axis=1))
+    ok = size > 50 * np.sum(pair.difference_var, axis=1)
+    return float(np.sum(np.sum(np.abs(diff) ** 2, axis=1)[ok] / size[ok]))
+
+
+def _shrink(before: float, after: float) -> float:
+    return 0.0 if before <= 0 else 1.0 - after / before
+
+
+# -- context from the training pairs ----------------------------------------
+
+
+def _context(train: list[Pair], alpha: float) -> Context:
+    first = train[0]
+    mp = np.zeros(first.difference.shape, bool)
+    sp = np.zeros_like(mp)
+    excess = np.zeros_like(mp)
+    for p in train:
+        m, s = p.measured, p.simulated
+        pm, ps = present(m.phasor, m.var), present(s.phasor, s.var)
+        mp |= pm
+        sp |= ps
+        se = np.sqrt(p.difference_var)
+        big = np.abs(s.phasor) > EXCESS_RATIO * np.abs(m.phasor)
+        excess |= ps & (~pm | (big & (np.abs(p.difference) > 5 * se)))
+    keys = sorted(set.intersection(*[set(p.measured.load) & set(p.simulated.load) for p in train]))
+    torque = first.measured.op.torque_kNm
+    return Context(
+        measured_present=mp,
+        simulated_present=sp,
+        excess=excess,
+        alpha=alpha,
+        torque_ref_kNm=torque if torque else None,
+        load_keys=keys,
+    )
+
+
+# -- describing a cause -----------------------------------------------------
+
+
+def _unit(name: str) -> str:
+    for suffix, unit in (
+        ("_m_per_Nm", "m/(N·m)"),
+        ("_m_per_kN", "m/kN"),
+        ("_rad", "rad"),
+        ("_s", "s"),
+        ("_m", "m"),
+    ):
+        if name.endswith(suffix):
+            return unit
+    return "1"
+
+
+def _parameters(fit: ModelFit, cause: Cause, train: list[Pair], alpha: float) -> dict[str, Any]:
+    raw = fit.parameters(cause)
+    out: dict[str, Any] = {}
+    names = list(raw)
+    done: set[str] = set()
+    for name in names:
+        if name in done:
+            continue
+        if name.endswith("_re") and name[:-3] + "_im" in raw:
+            stem = name[:-3]
+            (re, sre), (im, sim) = raw[name], raw[stem + "_im"]
+            amp = math.hypot(re, im)
+            se = math.hypot(re * sre, im * sim) / amp if amp > 0 else math.hypot(sre, sim)
+            out[stem] = {"value": amp, "se": se, "units": _unit(stem)}
+            out[stem.removesuffix("_m") + "_phase_rad"] = {
+                "value": math.atan2(im, re),
+                "se": se / amp if amp > 0 else None,
+                "units": "rad",
+            }
+            done |= {name, stem + "_im"}
+            continue
+        value, se = raw[name]
+        out[name] = {"value": value, "se": None if math.isnan(se) else se, "units": _unit(name)}
+    if "gain_minus_1" in out:
+        g = out.pop("gain_minus_1")
+        out["gain"] = {"value": 1.0 + g["value"], "se": g["se"], "units": "1"}
+    if cause.effect == "carrier_runout" and cause.kind == "parameter_error" and "gain" in out:
+        # the model's ε_C from its backward 1p (Eqs. 1-2: radius ε_C cos α), recalibrated
+        k = next(i for i, t in enumerate(train[0].terms) if t.parts == (("carrier", 1),))
+        sim = abs(train[0].simulated.phasor[k, 1]) / math.cos(alpha)
+        g = out["gain"]
+        out["epsilon_C_corrected_m"] = {
+            "value": g["value"] * sim,
+            "se": (g["se"] or 0.0) * sim,
+            "units": "m",
+        }
+    if "shaft_angle_rad" in out:
+        out["shaft_angle_deg"] = {
+            "value": math.degrees(out["shaft_angle_rad"]["value"]),
+            "se": None,
+            "units": "deg",
+        }
+    return out
+
+
+def _separating_run(a: Cause, b: Cause) -> str:
+    scalings = {a.scaling, b.scaling}
+    if "non_torque_load" in scalings or "loads" in scalings:
+        return f"a run at another non-torque load separates {a.effect} from {b.effect}"
+    if "torque" in scalings:
+        return f"a run at another torque separates {a.effect} from {b.effect}"
+    if {a.variant, b.variant} & {"start time"}:
+        return f"a run at another speed separates {a.effect} from {b.effect}"
+    if "simulation" in scalings:
+        return (
+            f"a run at an operating point where the model's own lines change separates "
+            f"{a.effect} from {b.effect}"
+        )
+    return f"a run at another operating point may separate {a.effect} from {b.effect}"
+
+
+def _held_gap(fit: ModelFit, held: list[Pair]) -> float:
+    return _rms([orbit_gap(p.measured.phasor - fit.corrected[p.label]) for p in held])
+
+
+def _causes(
+    search: Search, ranking: Ranking, train: list[Pair], held: list[Pair], alpha: float
+) -> list[dict[str, Any]]:
+    owners: dict[str, tuple[Cause, ModelFit]] = {}
+    for fit in ranking.best_for.values():
+        for c in fit.causes:
+            if ranking.best_for.get(c.key) is fit:
+                owners[c.key] = (c, fit)
+    # one entry per effect and kind: its best variant
+    best: dict[tuple[str, str], tuple[Cause, ModelFit]] = {}
+    for c, fit in owners.values():
+        k = (c.effect, c.kind)
+        if k not in best or (bool(fit.flags), fit.score) < (
+            bool(best[k][1].flags),
+            best[k][1].score,
         ):
-            rows.append(
+            best[k] = (c, fit)
+    rec = ranking.recommended
+    base_score = ranking.empty.score
+
+    def evidence(c: Cause, fit: ModelFit) -> float:
+        """How much worse its best model scores without it: the cause's own share."""
+        return search.evaluate(tuple(d for d in fit.causes if d is not c)).score - fit.score
+
+    entries: list[tuple[dict[str, Any], Cause]] = []
+    for c, fit in best.values():
+        entries.append(
+            (
                 {
-                    "channel": channel,
-                    "component": k,
-                    "frequency_hz": pair.frequencies[k],
-                    "measured_amplitude_m": abs(zm),
-                    "simulated_amplitude_m": abs(zs),
-                    "phase_error_rad": float(np.angle(zs / zm))
-                    if abs(zm) > 0 and abs(zs) > 0
-                    else 0.0,
-                    "energy": abs(zm - zs) ** 2 / 2,
-                }
+                    "effect": c.effect,
+                    "kind": c.kind,
+                    "variant": c.variant,
+                    "description": c.description,
+                    "scaling": c.scaling,
+                    "score": fit.score,
+                    "evidence": evidence(c, fit),
+                    "improvement": base_score - fit.score,
+                    "in_model": [d.effect for d in fit.causes if d is not c],
+                    "parameters": _parameters(fit, c, train, alpha),
+                    "components": c.components,
+                    "heldout_after_m": _held_gap(fit, held),
+                    "physical": not fit.flags,
+                    "flags": fit.flags,
+                    "recommended": c in rec.causes,
+                },
+                c,
             )
-    total = sum(r["energy"] for r in rows) or 1.0
-    for r in rows:
-        r["gap_share"] = r.pop("energy") / total
-    return sorted(rows, key=lambda r: -r["gap_share"])
+        )
+    entries.sort(key=lambda e: (not e[0]["physical"], -e[0]["evidence"]))
+    for r, c in entries:
+        twins = [
+            (o, oc)
+            for o, oc in entries
+            if o is not r
+            and o["kind"] == r["kind"] == "missing_effect"
+            and o["physical"]
+            and r["physical"]
+            and abs(o["score"] - r["score"]) < INDISTINGUISHABLE
+            and min(o["evidence"], r["evidence"]) > 0
+            and set(o["components"]) & set(r["components"])
+        ]
+        r["indistinguishable_from"] = [o["effect"] for o, _ in twins]
+        r["separated_by"] = [_separating_run(c, oc) for _, oc in twins]
+    return [r for r, _ in entries]
 
 
-def _loadshare_where(pair: Pair) -> list[dict[str, Any]]:
-    rows = []
-    for k, m in pair.load_m.items():
-        if k in pair.load_s:
-            s = pair.load_s[k]
-            rows.append({"quantity": k, "measured": m, "simulated": s, "difference": m - s})
-    return sorted(rows, key=lambda r: -abs(r["difference"]))
+# -- the naive baseline ------------------------------------------------------
 
 
-def _score(effect: Effect, train: Pair, held: Pair) -> dict[str, Any]:
-    params = effect.fit(train)
-    g_tr, g_ho = _g(train), _g(held)
-    after_tr, after_ho = _g(effect.apply(train, params)), _g(effect.apply(held, params))
+def naive_baseline(train: list[Pair], held: list[Pair]) -> dict[str, Any]:
+    """Subtract the phasors, add the training difference to the held-out simulation."""
+    diff = np.mean([p.difference * np.conj(p.rotation) for p in train], axis=0)
+    after = _rms([orbit_gap(p.difference - diff * p.rotation) for p in held])
+    before = _rms([orbit_gap(p.difference) for p in held])
+    k = int(np.argmax(np.sum(np.abs(diff) ** 2, axis=1)))
     return {
-        "effect": effect.name,
-        "description": effect.description,
-        "components": sorted({base_label(k) for k in effect.keys(train)}),
-        "parameters": effect.describe(params),
-        "train_shrink": _shrink(g_tr, after_tr),
-        "heldout_shrink": _shrink(g_ho, after_ho),
-        "heldout_closed": g_ho - after_ho,
+        "description": "held-out simulation + the training pair's measured − simulated phasors",
+        "largest_difference": train[0].keys[k],
+        "heldout_before_m": before,
+        "heldout_after_m": after,
+        "heldout_shrink": _shrink(before, after),
     }
 
 
-def _greedy(train: Pair, held: Pair) -> tuple[list[str], Pair, Pair]:
-    """Add effects one by one, each step the one that closes most gap on the worse pair.
-
-    An effect must help on both pairs: one that fits the training pair but
-    does not carry over to the held-out pair (more free constants than
-    physics) is never recommended.
-    """
-    chosen: list[str] = []
-    g0 = min(_g(train), _g(held))
-    while True:
-        best: Effect | None = None
-        best_gain, best_params = MIN_GAIN * g0, {}
-        g_train, g_held = _g(train), _g(held)
-        for effect in EFFECTS:
-            if effect.name in chosen or not effect.keys(train):
-                continue
-            params = effect.fit(train)
-            gain = min(
-                g_train - _g(effect.apply(train, params)),
-                g_held - _g(effect.apply(held, params)),
-            )
-            if gain > best_gain:
-                best, best_gain, best_params = effect, gain, params
-        if best is None:
-            return chosen, train, held
-        chosen.append(best.name)
-        train, held = best.apply(train, best_params), best.apply(held, best_params)
+# -- the open search -------------------------------------------------------
 
 
 def _open_search(measured: Run, simulated: Run, covered: set[str]) -> list[dict[str, Any]]:
-    """Discovery on measured − simulated: lines the library may not know."""
+    """Discovery on measured − simulated: lines the candidate causes do not cover."""
     w = (measured.sun_z + 1j * measured.sun_y) - (simulated.sun_z + 1j * simulated.sun_y)
-    diff = measured.with_data(data={"/sun/y": w.imag, "/sun/z": w.real})
-    diff.name = f"{measured.name} - {simulated.name}"
+    diff = measured.with_data(
+        data={"/sun/y": w.imag, "/sun/z": w.real}, name=f"{measured.name} - {simulated.name}"
+    )
     found = discover(diff).to_dict()
     out = []
     for t in found["terms"]:
         comp = t["component"]
-        amp = max(t["amplitude_m"], t["backward_amplitude_m"])
         row = {
             "component": comp,
             "frequency_hz": t["frequency_hz"],
-            "amplitude_m": amp,
+            "amplitude_m": max(t["amplitude_m"], t["backward_amplitude_m"]),
             "in_library": comp in covered,
         }
         if "nearest" in t:
@@ -192,35 +342,54 @@ def _open_search(measured: Run, simulated: Run, covered: set[str]) -> list[dict[
     return sorted(out, key=lambda r: -r["amplitude_m"])
 
 
-def _windows(measured: Run, simulated: Run, terms: list) -> list[dict[str, Any]]:
-    n = measured.n_samples
-    size = n // N_WINDOWS
-    out: list[dict[str, Any]] = []
-    if size < 2:
-        return out
-    for k in range(N_WINDOWS):
-        sl = slice(k * size, (k + 1) * size)
-        pm = {p: (a if a.ndim == 0 else a[sl]) for p, a in measured.data.items()}
-        ps = {p: (a if a.ndim == 0 else a[sl]) for p, a in simulated.data.items()}
-        try:
-            pair = decompose(measured.with_data(data=pm), simulated.with_data(data=ps), terms)
-        except Exception:  # a window too short to fit every term
-            continue
-        out.append(
-            {
-                "start_s": k * size / measured.sample_rate_hz,
-                "end_s": (k + 1) * size / measured.sample_rate_hz,
-                "gap_m": orbit_gap(pair),
-            }
-        )
-    return out
+# -- the entry point ---------------------------------------------------------
+
+
+def _pairs(
+    measured: Run,
+    simulated: Run,
+    heldout: list[tuple[Run, Run]],
+    train_extra: list[tuple[Run, Run]],
+    split: float,
+    notes: list[str],
+) -> tuple[list[tuple[Run, Run, str, str, float]], str]:
+    check_pair(measured, simulated)
+    base = overlap(measured, simulated, notes)
+    trains = [base, *[overlap(*p, notes) for p in train_extra]]
+    for m, s in trains[1:]:
+        check_pair(m, s)
+    if heldout:
+        helds = []
+        for m, s in heldout:
+            check_pair(m, s)
+            diff = measured.gearbox.difference(m.gearbox)
+            if diff is not None:
+                raise GapError(
+                    f"held-out run {m.name} is another gearbox than {measured.name}: "
+                    f"/gearbox {diff[0]} is {diff[2]} there and {diff[1]} here"
+                )
+            helds.append(overlap(m, s, notes))
+        out = [(m, s, m.name, "train", 0.0) for m, s in trains]
+        out += [(m, s, m.name, "heldout", 0.0) for m, s in helds]
+        return out, f"{len(helds)} separate pair(s)"
+    m1, m2, origin = split_in_time(base[0], split)
+    s1, s2, _ = split_in_time(base[1], split)
+    label = f"split in time: first {split:.0%} trains, the rest judges"
+    notes.append(
+        f"no held-out pair given: the runs were {label}. One operating point cannot "
+        "separate causes that scale with it (give --heldout at another load or speed)"
+    )
+    out = [(m1, s1, m1.name, "train", 0.0), (m2, s2, m2.name, "heldout", origin)]
+    out += [(m, s, m.name, "train", 0.0) for m, s in trains[1:]]
+    return out, label
 
 
 def gap(
     measured: Run,
     simulated: Run,
     *,
-    heldout: tuple[Run, Run] | None = None,
+    heldout: tuple[Run, Run] | list[tuple[Run, Run]] | None = None,
+    train: list[tuple[Run, Run]] | None = None,
     split: float = 0.6,
 ) -> GapResult:
     """Diagnose the gap between ``measured`` and ``simulated``.
@@ -228,63 +397,108 @@ def gap(
     Parameters
     ----------
     measured, simulated : Run
-        The same operating point, measured and modelled.
-    heldout : (Run, Run), optional
-        Another measured/simulated pair (another load or speed) on which the
-        effects fitted here are judged. Without it, both runs are split in
-        time: the first ``split`` trains, the rest judges.
+        One operating point, measured and modelled (the model started at the
+        same shaft position, as one driven by the measured loads is).
+    heldout : (Run, Run) or list of them, optional
+        Pairs at other operating points on which the causes fitted here are
+        judged. Without any, both runs are split in time: the first ``split``
+        trains, the rest judges.
+    train : list of (Run, Run), optional
+        Further training pairs (other operating points fitted together).
+
+    Returns
+    -------
+    GapResult
     """
     notes: list[str] = []
-    check_pair(measured, simulated)
-    measured, simulated = overlap(measured, simulated, notes)
-    if heldout is not None:
-        hm, hs = heldout
-        check_pair(hm, hs)
-        hm, hs = overlap(hm, hs, notes)
-        if measured.gearbox != hm.gearbox:
-            check_pair(measured, hm)
-        train_runs, held_runs, origin, label = (
-            (measured, simulated),
-            (hm, hs),
-            0.0,
-            "separate pair",
+    held_list: list[tuple[Run, Run]] = (
+        [] if heldout is None else [heldout] if isinstance(heldout, tuple) else list(heldout)
+    )
+    plan, label = _pairs(measured, simulated, held_list, list(train or []), split, notes)
+    terms = terms_for([r for m, s, *_ in plan for r in (m, s)])
+    pairs = [decompose_pair(m, s, terms, name, role, origin) for m, s, name, role, origin in plan]
+    train_pairs = [p for p in pairs if p.role == "train"]
+    held_pairs = [p for p in pairs if p.role == "heldout"]
+    alpha = measured.gearbox.pressure_angle_rad
+    ctx = _context(train_pairs, alpha)
+    missing, nuisance = candidate_causes(pairs, ctx)
+    search = Search(train_pairs, held_pairs, ctx)
+    ranking = rank(search, missing, nuisance)
+    rec = ranking.recommended
+    causes = _causes(search, ranking, train_pairs, held_pairs, alpha)
+    held_before = _rms([orbit_gap(p.difference) for p in held_pairs])
+    held_after = _held_gap(rec, held_pairs)
+    train_after = _rms(
+        [orbit_gap(p.measured.phasor - rec.corrected[p.label]) for p in train_pairs]
+    )
+    rel_before = sum(_relative(p, p.difference) for p in held_pairs)
+    rel_after = sum(_relative(p, p.measured.phasor - rec.corrected[p.label]) for p in held_pairs)
+    floor = _rms([_floor(p) for p in held_pairs])
+    if held_after > held_before:
+        notes.append(
+            "the recommended causes do not carry over: the held-out gap grows "
+            f"({held_before * 1e6:.3f} -> {held_after * 1e6:.3f} µm)"
         )
-    else:
-        m1, m2, origin = split_in_time(measured, split)
-        s1, s2, _ = split_in_time(simulated, split)
-        train_runs, held_runs = (m1, s1), (m2, s2)
-        label = f"split in time: first {split:.0%} trains, the rest judges"
-        notes.append(f"no held-out pair given: the runs were {label}")
-    terms = terms_of([*train_runs, *held_runs])
-    train = decompose(*train_runs, terms)
-    held = decompose(*held_runs, terms, origin=origin)
-    causes = [_score(e, train, held) for e in EFFECTS if e.keys(train)]
-    causes.sort(key=lambda c: -c["heldout_closed"])
-    for c in causes:
-        c.pop("heldout_closed")
-    chosen, train_after, held_after = _greedy(train, held)
-    whole = decompose(measured, simulated, terms)
-    covered = {lab for e in EFFECTS for lab in map(base_label, e.keys(whole))}
-    noise = math.hypot(whole.noise_m, whole.noise_s)
+    order = sorted(
+        rec.causes,
+        key=lambda c: next(
+            (i for i, r in enumerate(causes) if r["effect"] == c.effect and r["kind"] == c.kind),
+            99,
+        ),
+    )
+    covered = {k for p in pairs[:1] for k in p.keys}
     return GapResult(
-        where=_where(whole),
-        loadshare_where=_loadshare_where(whole),
+        runs=[
+            {
+                "name": p.measured.name if side == "measured" else p.simulated.name,
+                "side": side,
+                "pair": p.label,
+                "role": p.role,
+                "operating_point": (
+                    p.measured if side == "measured" else p.simulated
+                ).op.to_dict(),
+            }
+            for p in pairs
+            for side in ("measured", "simulated")
+        ],
+        where=[row for p in pairs for row in where_rows(p)],
+        loadshare_where=[row for p in pairs for row in load_rows(p)],
         causes=causes,
-        recommended=chosen,
+        recommended=[c.effect for c in order],
         gap={
-            "train_before_m": orbit_gap(train),
-            "train_after_m": orbit_gap(train_after),
-            "heldout_before_m": orbit_gap(held),
-            "heldout_after_m": orbit_gap(held_after),
-            "noise_floor_m": noise,
-            "train_relative_before": _g(train),
-            "train_relative_after": _g(train_after),
-            "heldout_relative_before": _g(held),
-            "heldout_relative_after": _g(held_after),
-            "heldout_shrink": _shrink(_g(held), _g(held_after)),
+            "train_before_m": _rms([orbit_gap(p.difference) for p in train_pairs]),
+            "train_after_m": train_after,
+            "heldout_before_m": held_before,
+            "heldout_after_m": held_after,
+            "noise_floor_m": floor,
+            "heldout_shrink": _shrink(held_before, held_after),
+            "heldout_shrink_above_floor": _shrink(held_before - floor, held_after - floor)
+            if held_before > floor
+            else 0.0,
+            "broadband_noise_m": _rms(
+                [math.hypot(p.measured.noise_m, p.simulated.noise_m) for p in held_pairs]
+            ),
+            "model_error_m": math.sqrt(search.tau2[0]),
+            "model_error_relative": math.sqrt(search.rho2),
+            "heldout_per_pair": [
+                {
+                    "pair": p.label,
+                    "before_m": orbit_gap(p.difference),
+                    "after_m": orbit_gap(p.measured.phasor - rec.corrected[p.label]),
+                    "noise_floor_m": _floor(p),
+                }
+                for p in held_pairs
+            ],
+            "relative": {
+                "heldout_before": rel_before,
+                "heldout_after": rel_after,
+                "heldout_shrink": _shrink(rel_before, rel_after),
+            },
         },
+        baseline=naive_baseline(train_pairs, held_pairs),
         open_search=_open_search(measured, simulated, covered),
-        windows=_windows(measured, simulated, terms),
         heldout=label,
+        pairs=pairs,
+        ranking=ranking,
         notes=notes,
     )

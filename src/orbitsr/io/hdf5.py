@@ -166,6 +166,13 @@ class _Reader:
         frame = self.attr(group, "frame", "/sun")
         return "carrier" if frame is _MISSING else self.string(frame, "/sun frame")
 
+    def bending_frame(self, f: h5py.File) -> str:
+        group = f.get("/loads")
+        if group is None or not isinstance(group, h5py.Group):
+            return "rotating"
+        frame = self.attr(group, "bending_frame", "/loads")
+        return "rotating" if frame is _MISSING else self.string(frame, "/loads bending_frame")
+
     def channel(
         self, f: h5py.File, path: str, window: tuple[int, int] | None = None
     ) -> tuple[np.ndarray, str] | None:
@@ -327,6 +334,7 @@ def open_run(path: str | os.PathLike[str], *, window: tuple[int, int] | None = N
             root = reader.root(f)
             gearbox = reader.gearbox(f)
             frame = reader.sun_frame(f)
+            bending_frame = reader.bending_frame(f)
             _check_size(reader, f, window)
             if window is not None:
                 n = _lengths(reader, f)
@@ -349,6 +357,7 @@ def open_run(path: str | os.PathLike[str], *, window: tuple[int, int] | None = N
         data=data,
         units=units,
         sun_frame=frame,
+        bending_frame=bending_frame,
         name=name,
         **root,
     )
@@ -410,6 +419,8 @@ def write_run(
             ds.attrs["units"] = run.units[channel]
         if run.sun_frame != "carrier":
             f["sun"].attrs["frame"] = run.sun_frame
+        if run.bending_frame != "rotating" and "loads" in f:
+            f["loads"].attrs["bending_frame"] = run.bending_frame
         if truth is not None:
             t = f.create_group("truth")
             t.attrs["json"] = json.dumps(truth, sort_keys=True, default=_json_default)

@@ -15,7 +15,7 @@ import numpy as np
 
 from orbitsr.library.base import Term
 
-__all__ = ["Data", "Gram", "design", "fit"]
+__all__ = ["Data", "Gram", "design", "fit", "hac_covariance"]
 
 CHUNK = 1 << 16
 
@@ -105,6 +105,15 @@ class Fit:
         """Real parameters: 2 per complex coefficient."""
         return 2 * self.coef.size
 
+    @property
+    def offset(self) -> complex:
+        """The constant term c₀ (z + i y), m."""
+        return complex(self.coef[0])
+
+    def phasor(self, k: int) -> tuple[complex, complex]:
+        """(forward, backward) whirl phasors of term ``k``, m."""
+        return complex(self.coef[1 + 2 * k]), complex(self.coef[2 + 2 * k])
+
 
 def fit(data: Data, terms: Sequence[Term]) -> Fit:
     """Least-squares fit of the offset and ``terms`` (both whirl directions)."""
@@ -143,6 +152,42 @@ class Augmented:
         except np.linalg.LinAlgError:
             return self.ww
         return max(self.ww - float(np.vdot(b, coef).real), 0.0)
+
+
+def hac_covariance(data: Data, model: Fit, blocks: int = 32) -> tuple[np.ndarray, np.ndarray]:
+    """Covariance of the coefficients that holds under coloured residuals.
+
+    Non-overlapping batch means: the score Φᴴr is summed over ``blocks``
+    consecutive stretches of the run, and the sandwich
+    G⁻¹ (Σ_b s_b s_bᴴ) G⁻¹ uses their scatter instead of a white-noise
+    variance. A residual correlated over times much shorter than a block
+    (a few seconds for a 300 s run) is covered; with white noise it agrees
+    with σ²·G⁻¹ to within the estimator's ~1/√blocks scatter.
+
+    Returns
+    -------
+    (cov, pseudo) : complex arrays (p, p)
+        E[δc δcᴴ] and E[δc δcᵀ] of the coefficient errors, so that a complex
+        coefficient's real and imaginary parts have variances
+        (cov + Re pseudo)/2 and (cov − Re pseudo)/2.
+    """
+    p = model.coef.size
+    n = data.n
+    blocks = max(2, min(blocks, n // 8))
+    edges = np.linspace(0, n, blocks + 1).astype(int)
+    s = np.zeros((blocks, p), complex)
+    g = np.zeros((p, p), complex)
+    for b in range(blocks):
+        sl = slice(edges[b], edges[b + 1])
+        phi = design(model.terms, data.theta_c[sl], data.t[sl])
+        r = data.w[sl] - phi @ model.coef
+        s[b] = phi.conj().T @ r
+        g += phi.conj().T @ phi
+    ginv = np.linalg.inv(g)
+    scale = blocks / (blocks - 1)
+    cov = scale * ginv @ (s.T @ s.conj()) @ ginv.conj().T
+    pseudo = scale * ginv @ (s.T @ s) @ ginv.T
+    return cov, pseudo
 
 
 def residual(data: Data, model: Fit) -> np.ndarray:
