@@ -40,6 +40,8 @@ LINES: tuple[tuple[str, int, str], ...] = (
     ("mesh", 1, "mesh"),
 )
 
+MIN_LINE_M = 0.05e-6  # smallest contribution the truth lists
+
 # mechanisms that move the sun (row_load_asymmetry only splits bearing rows)
 _MOVING = (
     "carrier_runout",
@@ -172,7 +174,9 @@ def truth_of(case: Case, resp: Response, kin: Kinematics, *, switch: bool) -> di
         lines, _ = fit_lines(off.probe, off.t, kin)
         for src, h, label in LINES:
             fb = (full[label][0] - lines[label][0], full[label][1] - lines[label][1])
-            if abs(fb[0]) + abs(fb[1]) > 1e-9:
+            # below 0.05 µm a difference of two runs is interaction and
+            # round-off, not a line this mechanism makes
+            if max(abs(fb[0]), abs(fb[1])) > MIN_LINE_M:
                 comps.append(_component(mech, label, src, h, fb, kin))
     sr = case.sources.get("sun_runout")
     if sr is not None and sr.enabled:
