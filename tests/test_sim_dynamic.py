@@ -196,6 +196,15 @@ def test_dynamic_table_is_checked() -> None:
         DynamicSpec(coupling_misalignment_mrad=[1.0])
 
 
+def test_a_case_file_dynamic_table_is_read_and_checked(tmp_path) -> None:
+    f = tmp_path / "cases.toml"
+    f.write_text('[mine]\nextends = "grc-rated"\n[mine.dynamic]\nbacklash_um = 150.0\n')
+    assert load_case("mine", f).dynamic.backlash_um == 150.0
+    f.write_text('[mine]\nextends = "grc-rated"\n[mine.dynamic]\nbacklash = 150.0\n')
+    with pytest.raises(CaseError, match="backlash_um"):
+        load_case("mine", f)
+
+
 def test_unknown_fidelity_is_refused(rated: SimCase) -> None:
     with pytest.raises(OrbitsrError, match="quasi-static"):
         simulate(rated, fidelity="multibody", seconds=1.0)
