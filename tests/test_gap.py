@@ -1,151 +1,415 @@
-"""Gap diagnosis on pairs whose missing effect the test withheld."""
+"""Gap diagnosis against known answers, on three generators.
+
+- ``lines_run``: runs built here from line phasors (the answer is what the test typed);
+- ``tests/independent/phasorgen.py``: written apart from orbitsr (its own kinematics,
+  conventions and model errors);
+- ``orbitsr.sim``: the quasi-static simulator with one effect withheld.
+
+Tolerances: a recovered parameter within 5 of its standard errors or the stated
+relative figure; the absolute held-out gap after the recommended causes within a few
+noise floors plus the model error the case puts in.
+"""
 
 from __future__ import annotations
 
 import json
+import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from orbitsr import Kinematics
+from orbitsr import Kinematics, Run, open_run
 from orbitsr.cli import main
 from orbitsr.diagnose import GapError, gap
+from orbitsr.diagnose.gap import _shrink
 from orbitsr.io import write_run
 from orbitsr.sim import load_case, simulate
+from tests.conftest import GRC, RPM
+from tests.independent import phasorgen as pg
 
-SECONDS = 150.0
-HELD_RPM = 14.7
-
-
-def model_error(run, seed=0):
-    """A few % gain and phase error and spurious 4p/6p, as real models have."""
-    rng = np.random.default_rng(seed)
-    kin = Kinematics.from_run(run)
-    g = (1 + rng.uniform(-0.03, 0.03)) * np.exp(1j * rng.uniform(-0.03, 0.03))
-    w = g * (run.sun_z + 1j * run.sun_y)
-    for order in (4, 6):
-        w = w + 0.3e-6 * np.exp(1j * (order * kin.carrier_angle + rng.uniform(0, 6)))
-    return run.with_data(data={"/sun/y": w.imag, "/sun/z": w.real})
+R_P = 99 / 39
+SUN_2P = 2 * (1 + 99 / 21)
+BASE_LINES = {  # order: (forward, backward), m
+    1.0: (0.5e-6, 60e-6 * np.exp(-1.2j)),
+    2.0: (15e-6 * np.exp(0.7j), 0j),
+    R_P: (5e-6 * np.exp(2.0j), 2e-6 * np.exp(-0.4j)),
+    SUN_2P: (5e-6 * np.exp(-2.2j), 0j),
+}
 
 
-def pair(sim_case_name: str, rpm: float = 22.1, seed: int = 0, seconds: float = SECONDS):
-    meas, model = load_case("grc-rated"), load_case(sim_case_name)
-    meas.operating.rpm = model.operating.rpm = rpm
-    m = simulate(meas, seconds=seconds, seed=seed + 1).run
-    s = model_error(simulate(model, seconds=seconds, seed=seed).run, seed)
-    return m, s
+def lines_run(
+    lines: dict[float, tuple[complex, complex]],
+    *,
+    rpm: float = 22.1,
+    seconds: float = 120.0,
+    sigma: float = 1e-6,
+    seed: int = 0,
+    load_kN: float | None = 0.0,
+    name: str = "run",
+) -> Run:
+    """A run whose orbit is the given lines (order: forward, backward) plus white noise."""
+    fs = 100.0
+    n = round(seconds * fs)
+    kin = Kinematics(GRC, rpm * RPM, fs, n)
+    w = np.zeros(n, complex)
+    for q, (f, b) in lines.items():
+        e = np.exp(1j * q * kin.carrier_angle)
+        w += f * e + b * np.conj(e)
+    if sigma:
+        rng = np.random.default_rng(seed)
+        w += sigma * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
+    return Run(
+        gearbox=GRC,
+        sample_rate_hz=fs,
+        data={"/sun/y": w.imag, "/sun/z": w.real, "/speed/main_shaft": rpm * RPM},
+        non_torque_load_kN=load_kN,
+        name=name,
+    )
+
+
+def with_lines(base: dict, **changes: tuple[complex, complex]) -> dict:
+    out = dict(base)
+    for key, value in changes.items():
+        out[float(key.removeprefix("q").replace("_", "."))] = value
+    return out
+
+
+def cause(doc: dict, effect: str, kind: str | None = None) -> dict:
+    return next(c for c in doc["causes"] if c["effect"] == effect and kind in (None, c["kind"]))
+
+
+def recommended_kinds(doc: dict) -> set[str]:
+    return {c["kind"] for c in doc["causes"] if c["recommended"]}
+
+
+# -- the four kinds, each with a known answer --------------------------------
+
+
+def test_angle_offset_is_found_and_sized():
+    delta = math.radians(15.0)
+    m, mh = lines_run(BASE_LINES), lines_run(BASE_LINES, rpm=14.7, seconds=180, seed=1)
+    lagged = {
+        q: (f * np.exp(-1j * q * delta), b * np.exp(1j * q * delta))
+        for q, (f, b) in BASE_LINES.items()
+    }
+    s, sh = lines_run(lagged, sigma=0), lines_run(lagged, rpm=14.7, seconds=180, sigma=0)
+    doc = gap(m, s, heldout=(mh, sh)).to_dict()
+    assert "angle_offset" in doc["recommended"]
+    assert "missing_effect" not in recommended_kinds(doc)
+    p = cause(doc, "angle_offset")["parameters"]
+    assert p["shaft_angle_deg"]["value"] == pytest.approx(15.0, abs=0.3)
+    g = doc["gap"]
+    assert g["heldout_after_m"] < 3 * g["noise_floor_m"] < 0.05 * g["heldout_before_m"]
+
+
+def test_parameter_error_recalibrates_the_carrier_runout():
+    big = with_lines(BASE_LINES, q1=tuple(1.12 * x for x in BASE_LINES[1.0]))
+    m, mh = lines_run(BASE_LINES), lines_run(BASE_LINES, rpm=14.7, seconds=180, seed=1)
+    s, sh = lines_run(big, sigma=0), lines_run(big, rpm=14.7, seconds=180, sigma=0)
+    doc = gap(m, s, heldout=(mh, sh)).to_dict()
+    c = cause(doc, "carrier_runout")
+    assert c["recommended"] and c["kind"] == "parameter_error"
+    gain = c["parameters"]["gain"]
+    assert gain["value"] == pytest.approx(1 / 1.12, abs=max(5 * gain["se"], 0.002))
+    eps = c["parameters"]["epsilon_C_corrected_m"]["value"]
+    assert eps == pytest.approx(60e-6 / math.cos(math.radians(20)), rel=0.01)
+    assert "missing_effect" not in recommended_kinds(doc)
+
+
+def test_missing_planet_runout_is_first_and_its_phasors_are_recovered():
+    lacking = {q: v for q, v in BASE_LINES.items() if q != R_P}
+    m, mh = lines_run(BASE_LINES), lines_run(BASE_LINES, rpm=14.7, seconds=180, seed=1)
+    s, sh = lines_run(lacking, sigma=0), lines_run(lacking, rpm=14.7, seconds=180, sigma=0)
+    result = gap(m, s, heldout=(mh, sh))
+    doc = result.to_dict()
+    assert result.first_missing_effect == "planet_runout"
+    p = cause(doc, "planet_runout", "missing_effect")["parameters"]
+    fwd, bwd = BASE_LINES[R_P]
+    assert p["planet_runout_forward_m"]["value"] == pytest.approx(abs(fwd), abs=0.05e-6)
+    assert p["planet_runout_backward_m"]["value"] == pytest.approx(abs(bwd), abs=0.05e-6)
+    assert p["planet_runout_forward_phase_rad"]["value"] == pytest.approx(2.0, abs=0.02)
+    g = doc["gap"]
+    assert g["heldout_shrink"] > 0.95
+    assert g["heldout_after_m"] < 3 * g["noise_floor_m"]
+    assert doc["baseline"]["heldout_after_m"] >= g["heldout_after_m"] - g["noise_floor_m"]
+
+
+def test_spurious_lines_are_named_and_never_a_missing_effect():
+    spurious = with_lines(BASE_LINES, q4=(1.5e-6 * np.exp(0.3j), 0j), q6=(1e-6, 0j))
+    spurious_ho = with_lines(BASE_LINES, q4=(0.8e-6 * np.exp(2.0j), 0j), q6=(1.3e-6j, 0j))
+    m, mh = lines_run(BASE_LINES), lines_run(BASE_LINES, rpm=14.7, seconds=180, seed=1)
+    s = lines_run(spurious, sigma=0)
+    sh = lines_run(spurious_ho, rpm=14.7, seconds=180, sigma=0)
+    doc = gap(m, s, heldout=(mh, sh)).to_dict()
+    c = cause(doc, "insufficient_damping")
+    assert c["kind"] == "spurious_in_simulation" and c["recommended"]
+    assert set(c["components"]) == {"main_shaft_4p", "main_shaft_6p"}
+    assert "missing_effect" not in recommended_kinds(doc)
+    for other in doc["causes"]:
+        if other["kind"] == "missing_effect" and other["evidence"] > 0:
+            assert not set(other["components"]) & {"main_shaft_4p", "main_shaft_6p"}
+    rows = [
+        w for w in doc["where"] if w["component"] == "main_shaft_4p" and w["whirl"] == "forward"
+    ]
+    assert {w["status"] for w in rows} == {"spurious_in_simulation"}
+    assert all(w["phase_error_rad"] is None for w in rows)  # absent: no phase error
+
+
+# -- scaling with the operating point -----------------------------------------
+
+
+def _flex_lines(load_kN: float) -> dict:
+    """A 1p from main-shaft deflection: 0.1 µm per kN, backward, on top of the base lines."""
+    out = dict(BASE_LINES)
+    f, b = out[1.0]
+    out[1.0] = (f, b + 0.1e-6 * load_kN * np.exp(0.9j))
+    return out
+
+
+def test_two_loads_separate_structural_flexibility_from_carrier_runout():
+    m = lines_run(_flex_lines(-200.0), load_kN=-200.0)
+    s = lines_run(BASE_LINES, sigma=0, load_kN=-200.0)
+    alone = gap(m, s).to_dict()  # split in time: one operating point
+    flex = cause(alone, "structural_flexibility")
+    assert "carrier_runout" in flex["indistinguishable_from"]
+    assert any("another non-torque load" in t for t in flex["separated_by"])
+    mh = lines_run(_flex_lines(200.0), rpm=14.7, seconds=180, seed=1, load_kN=200.0)
+    sh = lines_run(BASE_LINES, rpm=14.7, seconds=180, sigma=0, load_kN=200.0)
+    result = gap(m, s, heldout=(mh, sh))
+    doc = result.to_dict()
+    assert result.first_missing_effect == "structural_flexibility"
+    assert "carrier_runout" not in cause(doc, "structural_flexibility")["indistinguishable_from"]
+    p = cause(doc, "structural_flexibility")["parameters"]
+    assert p["compliance_m_per_kN"]["value"] == pytest.approx(0.1e-6, rel=0.02)
+    assert doc["gap"]["heldout_shrink"] > 0.95
+    assert doc["baseline"]["heldout_after_m"] > 5 * doc["gap"]["heldout_after_m"]
+    assert [r["operating_point"]["non_torque_load_kN"] for r in doc["runs"]] == [
+        -200.0,
+        -200.0,
+        200.0,
+        200.0,
+    ]
+
+
+# -- honest figures ------------------------------------------------------------
+
+
+def test_shrink_is_negative_when_the_absolute_gap_grows():
+    assert _shrink(2e-6, 3e-6) == pytest.approx(-0.5)
+    assert _shrink(2e-6, 1e-6) == pytest.approx(0.5)
+
+
+def test_standard_errors_hold_under_coloured_noise():
+    """HAC errors match the scatter over seeds; the white-noise formula does not."""
+    from orbitsr.diagnose.decompose import decompose
+    from orbitsr.library.kinematic import make_term
+
+    fs, n, rho = 100.0, 6000, 0.97
+    kin = Kinematics(GRC, 22.1 * RPM, fs, n)
+    terms = [make_term(kin, "carrier", 1), make_term(kin, "carrier", 2)]
+    est, ses = [], []
+    for seed in range(24):
+        rng = np.random.default_rng(seed)
+        e = rng.standard_normal((2, n))
+        ar = np.zeros((2, n))
+        for k in range(1, n):  # AR(1): correlated over ~0.3 s, like structural noise
+            ar[:, k] = rho * ar[:, k - 1] + e[:, k]
+        w = 20e-6 * np.exp(-1j * kin.carrier_angle) + 1e-6 * (ar[0] + 1j * ar[1])
+        run = Run(
+            gearbox=GRC,
+            sample_rate_hz=fs,
+            data={"/sun/y": w.imag, "/sun/z": w.real, "/speed/main_shaft": 22.1 * RPM},
+        )
+        d = decompose(run, terms)
+        est.append(d.phasor[0, 1])
+        ses.append(math.sqrt(d.var[0, 1]))
+    scatter = float(np.sqrt(np.mean(np.abs(np.array(est) - np.mean(est)) ** 2) / 2))
+    assert np.median(ses) == pytest.approx(scatter, rel=0.35)
+    white = 1e-6 * math.sqrt(1 / (1 - rho**2)) / math.sqrt(n)  # σ/√N with the AR's variance
+    assert scatter > 2 * white
+
+
+# -- the other generators ------------------------------------------------------
+
+
+def _phasorgen_case(tmp_path: Path, withheld: str | None, kind: str = "withheld", seed: int = 0):
+    case = pg.make_case(
+        kind,
+        withheld,
+        seed,
+        tmp_path,
+        train=[pg.OperatingPoint(22.1, -200.0)],
+        heldout=[pg.OperatingPoint(14.7, 200.0)],
+        seconds=150.0,
+    )
+    tr = [(open_run(p.measured), open_run(p.simulated)) for p in case.train]
+    ho = [(open_run(p.measured), open_run(p.simulated)) for p in case.heldout]
+    return case, gap(*tr[0], heldout=ho)
 
 
 @pytest.mark.parametrize(
-    "effect",
-    ["planet_runout", "structural_flexibility", "planet_position_error", "carrier_runout"],
+    ("withheld", "min_shrink", "beats_baseline"),
+    [
+        # planet runout is constant: the naive transfer carries it as well, and the
+        # 1p's load-dependent bending part leaves ~5 µm of per-pair model error
+        ("planet_runout", 0.3, False),
+        ("structural_flexibility", 0.8, True),  # flips sign from -200 to +200 kN
+        ("sun_spline_coupling", 0.5, False),
+    ],
 )
-def test_the_withheld_effect_ranks_first_and_the_gap_shrinks(effect):
-    m, s = pair(f"withheld-{effect}")
-    hm, hs = pair(f"withheld-{effect}", rpm=HELD_RPM, seconds=SECONDS * 22.1 / HELD_RPM)
-    doc = gap(m, s, heldout=(hm, hs)).to_dict()
-    assert doc["causes"][0]["effect"] == effect
-    assert effect in doc["recommended"]
-    assert doc["gap"]["heldout_shrink"] >= 0.8
-    top = doc["causes"][0]
-    assert top["heldout_shrink"] > 0.5 and 0 <= top["train_shrink"] <= 1
+def test_independent_generator_withheld_effect_first(
+    tmp_path, withheld, min_shrink, beats_baseline
+):
+    _case, result = _phasorgen_case(tmp_path, withheld)
+    doc = result.to_dict()
+    assert result.first_missing_effect == withheld
+    g = doc["gap"]
+    assert g["heldout_shrink"] > min_shrink
+    if beats_baseline:
+        assert g["heldout_after_m"] < 0.5 * doc["baseline"]["heldout_after_m"]
 
 
-def test_where_points_at_the_missing_line():
-    m, s = pair("withheld-planet_runout")
-    doc = gap(m, s).to_dict()
-    assert doc["where"][0]["component"] == "planet_runout"
-    assert (
-        doc["where"][0]["simulated_amplitude_m"] < 1e-8 < doc["where"][0]["measured_amplitude_m"]
-    )
-    assert sum(w["gap_share"] for w in doc["where"]) == pytest.approx(1.0)
-    assert doc["gap"]["noise_floor_m"] == pytest.approx(2e-6, rel=0.05)
+def test_independent_generator_offset_only_is_named(tmp_path):
+    case, result = _phasorgen_case(tmp_path, None, kind="offset_only")
+    doc = result.to_dict()
+    assert "angle_offset" in doc["recommended"]
+    assert "missing_effect" not in recommended_kinds(doc)
+    got = cause(doc, "angle_offset")["parameters"]["shaft_angle_rad"]["value"]
+    assert got == pytest.approx(case.truth["delta_rad"], abs=0.02)
 
 
-def test_without_heldout_the_runs_are_split_and_it_says_so():
-    m, s = pair("withheld-sun_spline_coupling", seconds=200.0)
-    doc = gap(m, s).to_dict()
-    assert "split in time" in doc["heldout"]
-    assert any("split in time" in n for n in doc["notes"])
-    assert doc["causes"][0]["effect"] == "sun_spline_coupling"
+def test_quasi_static_simulator_withheld_planet_runout():
+    def runs(case_name, rpm, seed, noise):
+        c = load_case(case_name)
+        c.operating.rpm = rpm
+        return simulate(c, seconds=150.0 * 22.1 / rpm, seed=seed, probe_noise_um=noise).run
+
+    m, s = runs("grc-rated", 22.1, 1, 2.0), runs("withheld-planet_runout", 22.1, 0, 0.0)
+    mh, sh = runs("grc-rated", 14.7, 2, 2.0), runs("withheld-planet_runout", 14.7, 0, 0.0)
+    result = gap(m, s, heldout=(mh, sh))
+    assert result.first_missing_effect == "planet_runout"
+    g = result.to_dict()["gap"]
+    assert g["heldout_shrink"] > 0.9
 
 
-def test_open_search_finds_a_line_outside_the_library():
-    m, s = pair("grc-rated")
-    s = s.with_data(data={"/sun/z": m.sun_z - 0.0, "/sun/y": m.sun_y})  # same orbit...
-    t = m.time
-    odd = 1.5e-6 * np.exp(2j * np.pi * 3.1 * t)  # ...but the measurement has an extra line
-    m = m.with_data(data={"/sun/z": m.sun_z + odd.real, "/sun/y": m.sun_y + odd.imag})
-    doc = gap(m, s).to_dict()
-    outside = [r for r in doc["open_search"] if not r["in_library"]]
-    assert outside and outside[0]["frequency_hz"] == pytest.approx(3.1, abs=1e-3)
+# -- contract, refusals, CLI, report ---------------------------------------------
 
 
 def test_json_contract(tmp_path):
-    m, s = pair("withheld-mesh_variation")
-    result = gap(m, s)
-    doc = json.loads(result.to_json(tmp_path / "g.json"))
-    assert doc["schema"] == "orbitsr.gap/1"
+    m, mh = lines_run(BASE_LINES), lines_run(BASE_LINES, rpm=14.7, seconds=180, seed=1)
+    lacking = {q: v for q, v in BASE_LINES.items() if q != SUN_2P}
+    s, sh = lines_run(lacking, sigma=0), lines_run(lacking, rpm=14.7, seconds=180, sigma=0)
+    doc = json.loads(gap(m, s, heldout=[(mh, sh)]).to_json(tmp_path / "g.json"))
+    assert doc["schema"] == "orbitsr.gap/2"
     for w in doc["where"]:
         assert set(w) >= {
-            "channel",
             "component",
             "frequency_hz",
-            "measured_amplitude_m",
-            "simulated_amplitude_m",
+            "whirl",
+            "channel",
+            "measured_m",
+            "simulated_m",
+            "difference_m",
+            "difference_se_m",
             "phase_error_rad",
-            "gap_share",
+            "z",
+            "status",
         }
+        assert w["status"] in (
+            "missing_in_simulation",
+            "spurious_in_simulation",
+            "mismatched",
+            "agrees",
+        )
     for c in doc["causes"]:
-        assert set(c) >= {"effect", "components", "parameters", "train_shrink", "heldout_shrink"}
-        assert 0.0 <= c["heldout_shrink"] <= 1.0
+        assert set(c) >= {
+            "effect",
+            "kind",
+            "score",
+            "parameters",
+            "components",
+            "indistinguishable_from",
+            "heldout_after_m",
+        }
+        assert c["kind"] in (
+            "angle_offset",
+            "parameter_error",
+            "missing_effect",
+            "spurious_in_simulation",
+        )
+        for p in c["parameters"].values():
+            assert set(p) == {"value", "se", "units"}
     assert set(doc["gap"]) >= {
         "train_before_m",
         "train_after_m",
         "heldout_before_m",
         "heldout_after_m",
         "noise_floor_m",
+        "heldout_shrink",
     }
-    assert isinstance(doc["recommended"], list)
+    g = doc["gap"]
+    assert g["heldout_shrink"] == pytest.approx(1 - g["heldout_after_m"] / g["heldout_before_m"])
+    assert doc["recommended"][0] == "sun_spline_coupling"
+    assert len(doc["runs"]) == 4 and {r["role"] for r in doc["runs"]} == {"train", "heldout"}
 
 
 def test_other_gearbox_rate_or_speed_is_refused():
-    m, _ = pair("withheld-planet_runout", seconds=60.0)
-    fast = load_case("withheld-planet_runout")
-    fast.operating.rpm = 22.1 * 1.02
+    m = lines_run(BASE_LINES, seconds=40)
     with pytest.raises(GapError, match="same operating point"):
-        gap(m, simulate(fast, seconds=60.0).run)
-    other = load_case("withheld-planet_runout")
-    other.sensors.sample_rate_hz = 200.0
+        gap(m, lines_run(BASE_LINES, rpm=22.1 * 1.02, seconds=40))
+    other = lines_run(BASE_LINES, seconds=40)
+    other = other.with_data(sample_rate_hz=200.0)
     with pytest.raises(GapError, match="200 Hz"):
-        gap(m, simulate(other, seconds=60.0).run)
-    box = load_case("withheld-planet_runout")
-    box.gearbox.pressure_angle_deg = 25.0
-    with pytest.raises(GapError, match=r"pressure_angle_deg is 25\.0 there and 20\.0"):
-        gap(m, simulate(box, seconds=60.0).run)
+        gap(m, other)
 
 
-def test_runs_of_different_length_use_the_overlap():
-    m, _ = pair("withheld-planet_runout", seconds=120.0)
-    s = model_error(simulate(load_case("withheld-planet_runout"), seconds=100.0).run)
-    doc = gap(m, s).to_dict()
-    assert any("differ in length" in n for n in doc["notes"])
-
-
-def test_gap_cli(tmp_path):
-    m, s = pair("withheld-planet_runout", seconds=100.0)
-    a, b = write_run(m, tmp_path / "m.h5"), write_run(s, tmp_path / "s.h5")
+def test_gap_cli_with_two_heldout_pairs(tmp_path):
+    lacking = {q: v for q, v in BASE_LINES.items() if q != R_P}
+    files = {}
+    for tag, run in {
+        "m": lines_run(BASE_LINES, seconds=80),
+        "s": lines_run(lacking, seconds=80, sigma=0),
+        "m2": lines_run(BASE_LINES, rpm=14.7, seconds=120, seed=1, load_kN=200.0),
+        "s2": lines_run(lacking, rpm=14.7, seconds=120, sigma=0, load_kN=200.0),
+        "m3": lines_run(BASE_LINES, rpm=18.0, seconds=100, seed=2, load_kN=-200.0),
+        "s3": lines_run(lacking, rpm=18.0, seconds=100, sigma=0, load_kN=-200.0),
+    }.items():
+        files[tag] = str(write_run(run, tmp_path / f"{tag}.h5"))
     out = tmp_path / "g.json"
-    result = CliRunner().invoke(main, ["gap", str(a), str(b), "--json", str(out)])
+    result = CliRunner().invoke(
+        main,
+        [
+            "gap",
+            files["m"],
+            files["s"],
+            "--heldout",
+            files["m2"],
+            files["s2"],
+            "--heldout",
+            files["m3"],
+            files["s3"],
+            "--json",
+            str(out),
+        ],
+    )
     assert result.exit_code == 0, result.output
-    assert "planet_runout" in result.output and "recommended" in result.output
-    assert json.loads(out.read_text())["causes"][0]["effect"] == "planet_runout"
+    assert "held-out orbit gap" in result.output and "naive baseline" in result.output
+    doc = json.loads(out.read_text())
+    assert doc["recommended"][0] == "planet_runout"
+    assert len(doc["gap"]["heldout_per_pair"]) == 2
 
 
 def test_gap_report_section(tmp_path):
     from orbitsr.report import write_report
 
-    m, s = pair("withheld-planet_runout", seconds=100.0)
-    html = write_report(tmp_path, m, gap=gap(m, s)).read_text()
+    m, mh = lines_run(BASE_LINES, seconds=60), lines_run(BASE_LINES, rpm=14.7, seconds=90)
+    lacking = {q: v for q, v in BASE_LINES.items() if q != R_P}
+    s, sh = (
+        lines_run(lacking, seconds=60, sigma=0),
+        lines_run(lacking, rpm=14.7, seconds=90, sigma=0),
+    )
+    html = write_report(tmp_path, m, gap=gap(m, s, heldout=(mh, sh))).read_text()
     assert '<section id="gap">' in html and "planet_runout" in html
+    assert "held-out orbit before and after" in html

@@ -504,103 +504,180 @@ def report(run: Path, report_dir: str, engine: str, seed: int, against: tuple[Pa
 @click.option(
     "--heldout",
     nargs=2,
+    multiple=True,
     type=click.Path(path_type=Path),
     metavar="MEASURED2 SIMULATED2",
-    help="A second pair (another load or speed) to judge the fitted effects on.",
+    help="A pair at another operating point (load, speed) on which the causes fitted on "
+    "the training pair are judged. Repeat it for several.",
+)
+@click.option(
+    "--train",
+    "train_extra",
+    nargs=2,
+    multiple=True,
+    type=click.Path(path_type=Path),
+    metavar="MEASURED SIMULATED",
+    help="A further training pair, fitted together with the first (repeatable).",
 )
 @click.option(
     "--json",
     "json_path",
     type=click.Path(dir_okay=False, path_type=Path),
-    help="Also write the diagnosis (schema orbitsr.gap/1) to this file.",
+    help="Also write the diagnosis (schema orbitsr.gap/2) to this file.",
 )
+@click.option("--all", "show_all", is_flag=True, help="Show every line and cause, not the top.")
 @REPORT_OPTION
 def gap(
     measured: Path,
     simulated: Path,
-    heldout: tuple[Path, Path] | None,
+    heldout: tuple[tuple[Path, Path], ...],
+    train_extra: tuple[tuple[Path, Path], ...],
     json_path: Path | None,
+    show_all: bool,
     report_dir: str | None,
 ) -> None:
-    """Where SIMULATED departs from MEASURED, which unmodelled effect causes it.
+    """Where SIMULATED departs from MEASURED, which cause, how far the gap shrinks.
 
-    Both runs are decomposed into the same kinematic components; every effect
-    of the library (carrier runout, gear-coupling misalignment, planet runout,
-    sun spline coupling, mesh variation, structural flexibility, insufficient
-    damping, planet position error, row load asymmetry) is fitted on this pair
-    and scored on the held-out pair (--heldout, or the last 40 % of both runs).
-    It then says how far the gap shrinks once the recommended effects are
-    added. The simulated run must start at the same shaft position as the
-    measured one, as a model driven by the measured loads does.
+    Both runs (and every --heldout pair) are decomposed into the same kinematic
+    lines, each with a standard error that holds under coloured noise. Causes
+    of four kinds are fitted on the training pair and judged on the held-out
+    pairs: an angle offset (the model's shaft angle or start time), a
+    parameter error (an effect the model has, mis-sized), a missing effect
+    (carrier runout, gravity, structural flexibility, main-shaft bending, gear
+    coupling, sun spline, planet runout, mesh variation, planet position
+    error, row asymmetry, each with its scaling with the operating point) and
+    spurious model lines (an under-damped model's 4p/6p). The held-out orbit
+    gap is given in µm before and after the recommended causes, beside the
+    noise floor and the naive phasor-difference baseline.
+
+    The simulated run must start at the same shaft position as the measured
+    one, as a model driven by the measured loads does. Without --heldout both
+    runs are split in time, and causes that scale with the operating point
+    cannot be told apart: give a pair at another load or speed.
 
     \b
-    Example:
-        orbitsr gap rated.h5 model.h5 --heldout rated-14rpm.h5 model-14rpm.h5
+    Examples:
+        orbitsr gap rated.h5 model.h5 --heldout p200kN.h5 model-p200kN.h5
+        orbitsr gap m.h5 s.h5 --heldout m2.h5 s2.h5 --heldout m3.h5 s3.h5 --json gap.json
     """
     from orbitsr.diagnose import gap as run_gap
 
     pair = (open_run(measured), open_run(simulated))
-    held = None if not heldout else (open_run(heldout[0]), open_run(heldout[1]))
+    held = [(open_run(a), open_run(b)) for a, b in heldout]
+    extra = [(open_run(a), open_run(b)) for a, b in train_extra]
     with Console(stderr=True).status("diagnosing the gap", spinner="dots"):
-        result = run_gap(*pair, heldout=held)
+        result = run_gap(*pair, heldout=held, train=extra)
     if json_path is not None:
         result.to_json(json_path)
-    doc = result.to_dict()
+    _render_gap(result.to_dict(), show_all)
+    if report_dir is not None:
+        _write_report(report_dir, pair[0], gap=result)
+
+
+def _um(x: float) -> str:
+    return f"{x * 1e6:.3f}"
+
+
+def _render_gap(doc: dict[str, Any], show_all: bool) -> None:
     con = _console()
-    where = Table(title="where the gap is (largest first)", title_justify="left")
+    runs = Table(title="runs", title_justify="left")
+    for col in ("role", "side", "run", "rpm", "load kN", "torque kN·m"):
+        runs.add_column(
+            col, justify="right" if col in ("rpm", "load kN", "torque kN·m") else "left"
+        )
+    for r in doc["runs"]:
+        op = r["operating_point"]
+        runs.add_row(
+            r["role"],
+            r["side"],
+            escape(Path(r["name"]).name),
+            f"{op['speed_rpm']:.2f}",
+            "—" if op["non_torque_load_kN"] is None else f"{op['non_torque_load_kN']:+g}",
+            "—" if op["torque_kNm"] is None else f"{op['torque_kNm']:.0f}",
+        )
+    con.print(runs)
+    rows = [w for w in doc["where"] if w["channel"] == "orbit" and w["status"] != "agrees"]
+    rows.sort(key=lambda w: -w["difference_m"])
+    where = Table(title="where the model departs (per whirl, largest first)", title_justify="left")
     for col in (
+        "pair",
         "component",
-        "channel",
-        "Hz",
+        "whirl",
         "measured µm",
         "simulated µm",
-        "phase err rad",
-        "share",
+        "Δ µm",
+        "SE µm",
+        "z",
+        "phase err",
+        "status",
     ):
-        where.add_column(col, justify="left" if col in ("component", "channel") else "right")
-    for w in doc["where"][:10]:
+        left = col in ("pair", "component", "whirl", "status")
+        where.add_column(col, justify="left" if left else "right", overflow="fold")
+    for w in rows if show_all else rows[:12]:
+        phase = w["phase_error_rad"]
         where.add_row(
+            escape(Path(w["pair"]).stem),
             escape(w["component"]),
-            w["channel"],
-            f"{w['frequency_hz']:.4f}",
-            f"{w['measured_amplitude_m'] * 1e6:.3f}",
-            f"{w['simulated_amplitude_m'] * 1e6:.3f}",
-            f"{w['phase_error_rad']:+.3f}",
-            f"{w['gap_share']:.1%}",
+            w["whirl"],
+            _um(w["measured_m"]),
+            _um(w["simulated_m"]),
+            _um(w["difference_m"]),
+            _um(w["difference_se_m"]),
+            f"{w['z']:.0f}",
+            "absent" if phase is None else f"{phase:+.3f}",
+            w["status"],
         )
     con.print(where)
-    causes = Table(
-        title="which effect (ranked by the held-out gap it closes)", title_justify="left"
-    )
-    for col in ("effect", "components", "train shrink", "held-out shrink"):
-        causes.add_column(col, justify="left" if col in ("effect", "components") else "right")
-    for c in doc["causes"]:
+    causes = Table(title="which cause (best first)", title_justify="left")
+    for col in ("cause", "kind", "parameterisation", "evidence", "held-out after µm", "note"):
+        left = col in ("cause", "kind", "parameterisation", "note")
+        causes.add_column(col, justify="left" if left else "right", overflow="fold")
+    shown = [c for c in doc["causes"] if show_all or (c["physical"] and c["evidence"] > 0)]
+    for c in shown:
+        note = []
+        if c["recommended"]:
+            note.append("recommended")
+        if c["indistinguishable_from"]:
+            note.append("indistinguishable from " + ", ".join(c["indistinguishable_from"]))
+        note += c["flags"]
         causes.add_row(
             c["effect"],
-            escape(", ".join(c["components"])),
-            f"{c['train_shrink']:.1%}",
-            f"{c['heldout_shrink']:.1%}",
+            c["kind"],
+            escape(c["variant"]),
+            f"{c['evidence']:.1f}",
+            _um(c["heldout_after_m"]),
+            escape("; ".join(note)),
         )
     con.print(causes)
-    g = doc["gap"]
+    for c in shown:
+        for text in c["separated_by"]:
+            con.print(f"note: {escape(text)}")
+    g, b = doc["gap"], doc["baseline"]
     con.print(f"recommended: [bold]{', '.join(doc['recommended']) or 'nothing'}[/bold]")
+    grows = g["heldout_after_m"] > g["heldout_before_m"]
     con.print(
-        f"orbit gap: train {g['train_before_m'] * 1e6:.3f} -> {g['train_after_m'] * 1e6:.3f} µm, "
-        f"held-out {g['heldout_before_m'] * 1e6:.3f} -> {g['heldout_after_m'] * 1e6:.3f} µm "
-        f"(noise floor {g['noise_floor_m'] * 1e6:.3f} µm); held-out relative gap closed "
-        f"{g['heldout_shrink']:.1%}"
+        f"held-out orbit gap: {_um(g['heldout_before_m'])} -> {_um(g['heldout_after_m'])} µm "
+        f"(noise floor {_um(g['noise_floor_m'])} µm; training {_um(g['train_before_m'])} -> "
+        f"{_um(g['train_after_m'])} µm); "
+        + (
+            "the gap GROWS: the recommended causes do not carry over"
+            if grows
+            else f"shrink {g['heldout_shrink']:.1%} of the absolute gap"
+        )
+    )
+    con.print(
+        f"naive baseline (training phasor differences added to the held-out model): "
+        f"{_um(b['heldout_before_m'])} -> {_um(b['heldout_after_m'])} µm"
     )
     for row in doc["open_search"]:
         if not row["in_library"]:
             near = row.get("nearest", {}).get("component", "?")
             con.print(
-                f"open search: {row['component']} at {row['frequency_hz']:.4f} Hz, "
-                f"{row['amplitude_m'] * 1e6:.3f} µm, outside the library (nearest {near})"
+                f"open search: {escape(row['component'])} at {row['frequency_hz']:.4f} Hz, "
+                f"{_um(row['amplitude_m'])} µm, outside the library (nearest {escape(near)})"
             )
     for note in doc["notes"]:
-        con.print(f"note: {note}")
-    if report_dir is not None:
-        _write_report(report_dir, pair[0], gap=result)
+        con.print(f"note: {escape(note)}")
 
 
 @main.command()

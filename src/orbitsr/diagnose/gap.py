@@ -35,10 +35,13 @@ from orbitsr.diagnose.decompose import (
 )
 from orbitsr.diagnose.search import ModelFit, Ranking, Search, rank
 from orbitsr.diagnose.where import load_rows, present, where_rows
-from orbitsr.discover import discover
+from orbitsr.discover import discover, orbit_data
 from orbitsr.exceptions import GapError
 from orbitsr.io.jsonout import dump_json
+from orbitsr.library.custom import fixed_frequency_term
 from orbitsr.run import Run
+from orbitsr.search.linear import Data, hac_covariance
+from orbitsr.search.linear import fit as fit_terms
 
 __all__ = ["GAP_SCHEMA", "GapResult", "gap"]
 
@@ -257,14 +260,31 @@ def _causes(
         """How much worse its best model scores without it: the cause's own share."""
         return search.evaluate(tuple(d for d in fit.causes if d is not c)).score - fit.score
 
+    def shrinks_model(c: Cause, fit: ModelFit) -> bool:
+        """A shaft-fixed correction that makes the model's own present lines smaller."""
+        if c.kind != "missing_effect" or c.scaling != "constant":
+            return False
+        contrib = search._contribution(fit, c)
+        change, present_lines = 0.0, False
+        for p in train:
+            s, add = p.simulated.phasor, contrib.get(p.label)
+            if add is None:
+                continue
+            cells = np.abs(add) > 0
+            present_lines |= bool((cells & search.ctx.simulated_present).any())
+            change += float(np.sum(np.abs(s + add)[cells] ** 2 - np.abs(s)[cells] ** 2))
+        return present_lines and change < 0
+
     entries: list[tuple[dict[str, Any], Cause]] = []
     for c, fit in best.values():
+        mis_sized = shrinks_model(c, fit)
         entries.append(
             (
                 {
                     "effect": c.effect,
-                    "kind": c.kind,
-                    "variant": c.variant,
+                    "kind": "parameter_error" if mis_sized else c.kind,
+                    "variant": c.variant
+                    + (" (shrinks the model's own line)" if mis_sized else ""),
                     "description": c.description,
                     "scaling": c.scaling,
                     "score": fit.score,
@@ -320,21 +340,43 @@ def naive_baseline(train: list[Pair], held: list[Pair]) -> dict[str, Any]:
 # -- the open search -------------------------------------------------------
 
 
-def _open_search(measured: Run, simulated: Run, covered: set[str]) -> list[dict[str, Any]]:
-    """Discovery on measured − simulated: lines the candidate causes do not cover."""
-    w = (measured.sun_z + 1j * measured.sun_y) - (simulated.sun_z + 1j * simulated.sun_y)
-    diff = measured.with_data(
-        data={"/sun/y": w.imag, "/sun/z": w.real}, name=f"{measured.name} - {simulated.name}"
+def _stands_out(data: Data, frequency_hz: float) -> bool:
+    """Whether a line at ``frequency_hz`` stands 5 HAC standard errors above zero."""
+    model = fit_terms(data, [fixed_frequency_term(frequency_hz)])
+    cov, _ = hac_covariance(data, model)
+    se = np.sqrt(np.maximum(np.real(np.diag(cov))[1:], 0.0) / 2)
+    return bool(np.any(np.abs(model.coef[1:]) > 5 * se))
+
+
+def _open_search(measured: Run, pair: Pair) -> list[dict[str, Any]]:
+    """Lines the measurement holds outside every cause's lines: discovery on its residual.
+
+    The measured run minus its own fit on the shared lines (subtracting the
+    simulated time series instead would turn any difference in the two runs'
+    speed records into false lines).
+    """
+    from orbitsr.kinematics import Kinematics
+    from orbitsr.search.linear import design
+
+    kin = Kinematics.from_run(measured)
+    phi = design(pair.terms, kin.carrier_angle, measured.time)
+    coef = np.concatenate([[0.0], pair.measured.phasor.ravel()])
+    w = (measured.sun_z + 1j * measured.sun_y) - phi @ coef
+    resid = measured.with_data(
+        data={"/sun/y": w.imag, "/sun/z": w.real}, name=f"{measured.name} (residual)"
     )
-    found = discover(diff).to_dict()
+    found = discover(resid).to_dict()
+    data = orbit_data(resid, kin)
     out = []
     for t in found["terms"]:
-        comp = t["component"]
+        amp = max(t["amplitude_m"], t["backward_amplitude_m"])
+        if t["component"] == "unexplained" and not _stands_out(data, t["frequency_hz"]):
+            continue  # discovery's white-noise test; coloured noise makes such lines
         row = {
-            "component": comp,
+            "component": t["component"],
             "frequency_hz": t["frequency_hz"],
-            "amplitude_m": max(t["amplitude_m"], t["backward_amplitude_m"]),
-            "in_library": comp in covered,
+            "amplitude_m": amp,
+            "in_library": t["component"] != "unexplained",
         }
         if "nearest" in t:
             row["nearest"] = t["nearest"]
@@ -343,6 +385,14 @@ def _open_search(measured: Run, simulated: Run, covered: set[str]) -> list[dict[
 
 
 # -- the entry point ---------------------------------------------------------
+
+
+def _labels(names: list[str]) -> list[str]:
+    """Short unique pair labels: the measured runs' file stems (their paths if those clash)."""
+    stems = [Path(n).stem if not n.startswith("<") else n for n in names]
+    if len(set(stems)) == len(stems):
+        return stems
+    return [f"{s} #{k + 1}" if stems.count(s) > 1 else s for k, s in enumerate(stems)]
 
 
 def _pairs(
@@ -416,7 +466,11 @@ def gap(
     )
     plan, label = _pairs(measured, simulated, held_list, list(train or []), split, notes)
     terms = terms_for([r for m, s, *_ in plan for r in (m, s)])
-    pairs = [decompose_pair(m, s, terms, name, role, origin) for m, s, name, role, origin in plan]
+    labels = _labels([name for *_, name, _, _ in plan])
+    pairs = [
+        decompose_pair(m, s, terms, label, role, origin)
+        for (m, s, _, role, origin), label in zip(plan, labels, strict=True)
+    ]
     train_pairs = [p for p in pairs if p.role == "train"]
     held_pairs = [p for p in pairs if p.role == "heldout"]
     alpha = measured.gearbox.pressure_angle_rad
@@ -446,7 +500,6 @@ def gap(
             99,
         ),
     )
-    covered = {k for p in pairs[:1] for k in p.keys}
     return GapResult(
         runs=[
             {
@@ -496,7 +549,7 @@ def gap(
             },
         },
         baseline=naive_baseline(train_pairs, held_pairs),
-        open_search=_open_search(measured, simulated, covered),
+        open_search=_open_search(plan[0][0], train_pairs[0]),
         heldout=label,
         pairs=pairs,
         ranking=ranking,

@@ -222,7 +222,11 @@ class Search:
         br = np.concatenate([b.real, b.imag])
         ar = np.concatenate([a.real, a.imag])
         if ar.shape[1]:
-            theta, *_ = np.linalg.lstsq(ar, br, rcond=None)
+            # columns differ by orders of magnitude (a gain, a compliance in m/(N·m))
+            scale = np.linalg.norm(ar, axis=0)
+            scale[scale == 0] = 1.0
+            theta, *_ = np.linalg.lstsq(ar / scale, br, rcond=None)
+            theta = theta / scale
         else:
             theta = np.zeros(0)
         resid = br - ar @ theta
@@ -239,9 +243,12 @@ class Search:
         theta, _, chi2, ar = self._solve(causes, x)
         k = ar.shape[1] + x.size
         dof = max(self.n_train - k, 1)
+        scale = np.linalg.norm(ar, axis=0)
+        scale[scale == 0] = 1.0
+        a_s = ar / scale
         try:
-            cov = np.linalg.pinv(ar.T @ ar) * max(1.0, chi2 / dof)
-            se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+            cov = np.linalg.inv(a_s.T @ a_s) * max(1.0, chi2 / dof)
+            se = np.sqrt(np.maximum(np.diag(cov), 0.0)) / scale
         except np.linalg.LinAlgError:
             se = np.full(theta.size, np.nan)
         chi2_held, corrected, corrected_load = 0.0, {}, {}
@@ -292,14 +299,19 @@ class Search:
             grids = []
             fc = min(abs(p.frequency_hz[0] / p.terms[0].order) for p in self.train)
             for name in nl.nonlinear:
-                span = 0.5 / fc if name == "start_time_s" else math.pi
+                span = {"start_time_s": 0.5 / fc, "signal_phase_rad": math.pi / 2}.get(
+                    name, math.pi
+                )
                 grids.append(np.linspace(-span, span, 73 if len(nl.nonlinear) == 1 else 25))
             points = np.array(np.meshgrid(*grids)).reshape(len(grids), -1).T
             costs = [float(self._solve(alone, p)[2]) for p in points]
             best: np.ndarray | None = None
             best_cost = math.inf
+            lo, hi = self._bounds(nl)
             for i in np.argsort(costs)[:3]:
-                out = optimize.least_squares(lambda x: self._solve(alone, x)[1], points[i])
+                out = optimize.least_squares(
+                    lambda x: self._solve(alone, x)[1], points[i], bounds=(lo, hi)
+                )
                 if out.cost < best_cost:
                     best, best_cost = out.x, out.cost
             assert best is not None
@@ -307,7 +319,15 @@ class Search:
         x0 = self.angles[nl.key]
         if len(causes) == 1:
             return x0
-        return np.asarray(optimize.least_squares(resid, x0, max_nfev=12).x, float)
+        lo, hi = self._bounds(nl)
+        return np.asarray(optimize.least_squares(resid, x0, max_nfev=12, bounds=(lo, hi)).x, float)
+
+    def _bounds(self, nl: Cause) -> tuple[np.ndarray, np.ndarray]:
+        """A signal phase beyond ±π/2 is a sign of the gain: keep the gain positive."""
+        fc = min(abs(p.frequency_hz[0] / p.terms[0].order) for p in self.train)
+        span = {"start_time_s": 1.0 / fc, "signal_phase_rad": math.pi / 2}
+        hi = np.array([span.get(n, 2 * math.pi) for n in nl.nonlinear])
+        return -hi, hi
 
     def score(self, fit: ModelFit) -> float:
         """Held-out χ² in over-dispersion units, plus ln(n) per parameter."""

@@ -20,7 +20,9 @@ __all__ = [
     "compare_bars",
     "component_panels",
     "gap_bars",
+    "heldout_orbits",
     "kgamma_lines",
+    "line_spectra",
     "orbit_plane",
     "pareto_plot",
     "pin_distribution",
@@ -267,30 +269,80 @@ def pin_distribution(dist: np.ndarray, planets: list[str], rows: list[str], unit
     return svg(fig)
 
 
-def gap_bars(causes: list[dict[str, Any]]) -> str:
-    """Share of the gap each candidate effect closes, on the training and held-out pairs."""
-    fig = figure(8.0, 0.4 * max(len(causes), 1) + 1.2)
+_STATUS_COLOR = {
+    "missing_in_simulation": "#d62728",
+    "spurious_in_simulation": "#9467bd",
+    "mismatched": "#ff7f0e",
+    "agrees": "#2ca02c",
+}
+
+
+def gap_bars(where: list[dict[str, Any]]) -> str:
+    """Measured − simulated per line and whirl (one pair), with 2-SE error bars."""
+    rows = [w for w in where if w["channel"] == "orbit"]
+    fig = figure(8.0, 0.32 * max(len(rows), 1) + 1.3)
     ax = fig.subplots()
-    names = [c["effect"] for c in causes][::-1]
+    names = [f"{w['component']} ({w['whirl'][0]})" for w in rows][::-1]
     y = np.arange(len(names))
     ax.barh(
-        y + 0.2,
-        [c["train_shrink"] for c in causes][::-1],
-        0.4,
-        label="training pair",
-        color="#9ecae1",
-    )
-    ax.barh(
-        y - 0.2,
-        [c["heldout_shrink"] for c in causes][::-1],
-        0.4,
-        label="held-out pair",
-        color="#08519c",
+        y,
+        [w["difference_m"] * UM for w in rows][::-1],
+        0.7,
+        xerr=[2 * w["difference_se_m"] * UM for w in rows][::-1],
+        color=[_STATUS_COLOR[w["status"]] for w in rows][::-1],
+        error_kw={"elinewidth": 1, "capsize": 2},
     )
     ax.set_yticks(y, names)
-    ax.set_xlim(0, 1)
-    ax.set_xlabel("fraction of the relative gap closed")
-    ax.set_title("candidate effects")
+    ax.set_xscale("symlog", linthresh=0.1)
+    ax.set_xlabel("|measured − simulated| µm (error bar: 2 SE)")
+    handles = [
+        ax.barh([], [], color=c, label=k.replace("_", " ")) for k, c in _STATUS_COLOR.items()
+    ]
+    ax.legend(handles=handles, fontsize=7, loc="lower right")
+    ax.set_title("where the model departs (first training pair)")
+    return svg(fig)
+
+
+def line_spectra(pair: Any) -> str:
+    """Measured and simulated line amplitudes, forward (+f) and backward (−f) whirl."""
+    fig = figure(9.0, 3.2)
+    ax = fig.subplots()
+    f = pair.frequency_hz
+    for side, phasor, mk, col in (
+        ("measured", pair.measured.phasor, "o", "#444444"),
+        ("simulated", pair.simulated.phasor, "x", "#1f77b4"),
+    ):
+        x = np.concatenate([f, -f])
+        a = np.concatenate([np.abs(phasor[:, 0]), np.abs(phasor[:, 1])]) * UM
+        ax.vlines(x, 0, a, color=col, lw=1.2 if side == "measured" else 0.8, alpha=0.8)
+        ax.plot(x, a, mk, color=col, ms=4, label=side)
+    ax.set_yscale("symlog", linthresh=0.1)
+    ax.set_xscale("symlog", linthresh=1.0)
+    ax.set_xlabel("whirl frequency Hz (negative: backward)")
+    ax.set_ylabel("amplitude µm")
+    ax.set_title(f"lines of {pair.label.rsplit('/', 1)[-1]}")
+    ax.legend(fontsize=8)
+    return svg(fig)
+
+
+def heldout_orbits(pair: Any, corrected: np.ndarray, revolutions: float = 2.0) -> str:
+    """The held-out pair's deterministic orbits: measured, simulated, corrected simulation."""
+    fig = figure(5.2, 5.2)
+    ax = fig.subplots()
+    q = np.array([t.order for t in pair.terms])
+    theta = np.linspace(0, 2 * np.pi * revolutions, 1500)
+    e = np.exp(1j * np.outer(theta, q))
+    for label, ph, col, lw, ls in (
+        ("measured", pair.measured.phasor, "#444444", 2.0, "-"),
+        ("simulated", pair.simulated.phasor, "#1f77b4", 1.0, "--"),
+        ("corrected", corrected, "#d62728", 1.0, "-"),
+    ):
+        w = e @ ph[:, 0] + np.conj(e) @ ph[:, 1]
+        ax.plot(w.imag * UM, w.real * UM, label=label, color=col, lw=lw, ls=ls)
+    ax.set_aspect("equal")
+    ax.set_xlabel("Y µm")
+    ax.set_ylabel("Z µm")
+    ax.set_title("held-out orbit before and after")
     ax.legend(fontsize=8)
     return svg(fig)
 

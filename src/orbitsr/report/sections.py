@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -296,10 +297,22 @@ def _gap(inp: ReportInputs) -> dict[str, Any] | None:
     if inp.gap is None:
         return None
     doc = inp.gap.to_dict()
+    pairs = inp.gap.pairs
+    train = next(p for p in pairs if p.role == "train")
+    held = [p for p in pairs if p.role == "heldout"]
+    rec = inp.gap.ranking.recommended if inp.gap.ranking is not None else None
+    first = [w for w in doc["where"] if w["pair"] == train.label]
+    departs = [w for w in first if w["channel"] == "orbit" and w["status"] != "agrees"]
     return {
         "doc": doc,
-        "where": doc["where"][:12],
-        "figure": figures.gap_bars(doc["causes"]),
+        "title": f"{Path(train.measured.name).name} vs {Path(train.simulated.name).name}",
+        "where": sorted(departs, key=lambda w: -w["difference_m"])[:16],
+        "figure": figures.gap_bars(first),
+        "spectra": [figures.line_spectra(p) for p in pairs[:3]],
+        "orbit": figures.heldout_orbits(held[0], rec.corrected[held[0].label])
+        if held and rec is not None
+        else "",
+        "causes": [c for c in doc["causes"] if c["physical"] and c["evidence"] > 0],
     }
 
 
