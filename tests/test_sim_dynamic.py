@@ -180,6 +180,29 @@ def test_sun_spline_lines_are_where_its_kinematics_put_them(rated: SimCase) -> N
     assert amp["sun_2p"] < 0.05 * amp["sun_1x"]
 
 
+def test_a_changing_speed_costs_the_drive_the_inertia_torque(rated: SimCase) -> None:
+    """ΔT = J Ω̇ with J = I_C + n I_P (1 − R/P)² + n m_P R_c² + I_S (1 + R/S)² (power balance)."""
+    c = _quiet(rated)
+    for src in c.sources.values():
+        src.enabled = False
+    c.operating.speed_variation, c.operating.speed_period_s = 0.05, 5.0
+    r = respond(c, 10.0)
+    d = c.dynamic
+    rc = 10e-3 / math.cos(math.radians(7.5)) * (21 + 39) / 2
+    j = (
+        d.carrier_inertia_kgm2
+        + 3 * d.planet_inertia_kgm2 * (1 - 99 / 39) ** 2
+        + 3 * d.planet_mass_kg * rc**2
+        + d.sun_inertia_kgm2 * (1 + 99 / 21) ** 2
+    )
+    k = 2 * math.pi / 5.0
+    expected = j * 22.1 * RPM * 0.05 * k  # 26.6 N·m, in phase with cos(kt)
+    a = np.stack([np.ones_like(r.t), np.cos(k * r.t), np.sin(k * r.t)], axis=1)
+    coef = np.linalg.lstsq(a, r.torque - 325e3, rcond=None)[0]
+    assert coef[1] == pytest.approx(expected, rel=1e-3)
+    assert abs(coef[2]) < 1e-3 * expected
+
+
 def test_contact_ratio_of_the_grc_sun_mesh() -> None:
     # 21/39 teeth, m_t = 10/cos 7.5° = 10.086 mm, α = 20°, full depth, by hand:
     # (√(116.0² − 99.52²) + √(206.8² − 184.8²) − 302.6 sin 20°) / (π m_t cos 20°)

@@ -65,6 +65,7 @@ class Stage:
     grav: np.ndarray
     torque: np.ndarray
     cent: np.ndarray
+    spin: np.ndarray
     w: np.ndarray
     kmean: np.ndarray
     cmesh: np.ndarray
@@ -228,6 +229,12 @@ def assemble(
     spring(dof(RING, 2), spec.ring_torsion_Nm_per_rad)
 
     ratio = 1.0 + ring_t / sun_t
+    # each rotation's inertia times its nominal speed over the carrier's
+    spin = np.zeros(n)
+    spin[dof(CARRIER, 2)] = spec.carrier_inertia_kgm2
+    spin[dof(SUN, 2)] = spec.sun_inertia_kgm2 * ratio
+    for i in range(npl):
+        spin[dof(3 + i, 2)] = spec.planet_inertia_kgm2 * (1.0 - ring_t / planet_t)
     torque = np.zeros(n)
     torque[dof(CARRIER, 2)] = torque_Nm
     torque[dof(SUN, 2)] = -torque_Nm / ratio
@@ -299,6 +306,7 @@ def assemble(
         grav=grav,
         torque=torque,
         cent=cent,
+        spin=spin,
         w=w,
         kmean=kmean,
         cmesh=cmesh,

@@ -44,13 +44,13 @@ class Grid:
 
 def carrier_angle(
     t: np.ndarray, w0: float, variation: float, period: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """Carrier angle and speed, ω = ω0 (1 + v sin 2πt/T), angle 0 at t = 0."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Carrier angle, speed and acceleration, ω = ω0 (1 + v sin 2πt/T), angle 0 at t = 0."""
     if variation == 0.0:
-        return w0 * t, np.full(t.shape, w0)
+        return w0 * t, np.full(t.shape, w0), np.zeros(t.shape)
     k = 2 * np.pi / period
     theta = w0 * (t - variation / k * (np.cos(k * t) - 1.0))
-    return theta, w0 * (1.0 + variation * np.sin(k * t))
+    return theta, w0 * (1.0 + variation * np.sin(k * t)), w0 * variation * k * np.cos(k * t)
 
 
 def structure_response(

@@ -29,8 +29,8 @@ class Record:
     newton_worst: int
 
 
-def _static(stage: Stage, kernel: object, theta: float, omega: float, anchor: np.ndarray,
-            sun_force: np.ndarray) -> np.ndarray:  # fmt: skip
+def _static(stage: Stage, kernel: object, theta: float, omega: float, accel: float,
+            anchor: np.ndarray, sun_force: np.ndarray) -> np.ndarray:  # fmt: skip
     """Static equilibrium at the first step (Newton on the contacts)."""
     n = stage.n
     x = np.zeros(n)
@@ -39,11 +39,11 @@ def _static(stage: Stage, kernel: object, theta: float, omega: float, anchor: np
     fe = np.empty(n)
     p = stage.packed()
     kernel._external(  # type: ignore[attr-defined]
-        theta, omega, sun_force[0], sun_force[1], stage.grav, stage.torque, stage.cent,
-        p[21], fe,
+        theta, omega, accel, sun_force[0], sun_force[1], stage.grav, stage.torque, stage.cent,
+        stage.spin, p[21], fe,
     )  # fmt: skip
     v = np.zeros(n)
-    k_eff = stage.k_lin + omega**2 * stage.k_cent
+    k_eff = stage.k_lin + omega**2 * stage.k_cent + 0.5 * accel * stage.g_unit
     # pseudo-transient Newton: the mass term keeps the matrix regular while
     # contacts are open, and fades as the iteration settles
     relax = stage.mass / 1e-3**2
@@ -62,6 +62,7 @@ def run(
     stage: Stage,
     theta: np.ndarray,
     omega: np.ndarray,
+    accel: np.ndarray,
     anchor: np.ndarray,
     sun_force: np.ndarray,
     dt: float,
@@ -76,11 +77,13 @@ def run(
         raise OrbitsrError(
             f"the dynamic model needs numba ({exc}); install it with `pip install numba`"
         ) from exc
-    x0 = _static(stage, kernel, float(theta[0]), float(omega[0]), anchor[0], sun_force[0])
+    x0 = _static(
+        stage, kernel, float(theta[0]), float(omega[0]), float(accel[0]), anchor[0], sun_force[0]
+    )
     xs, ledger, fm, worst = kernel.integrate(
         x0, stage.mass, stage.k_lin, stage.k_cent, stage.c_lin, stage.g_unit, stage.grav,
-        stage.torque, stage.cent, stage.packed(), theta, omega, anchor, sun_force, dt, every,
-        tol, max_iter,
+        stage.torque, stage.cent, stage.packed(), stage.spin, theta, omega, accel, anchor,
+        sun_force, dt, every, tol, max_iter,
     )  # fmt: skip
     if worst >= max_iter:
         logger.warning("Newton took the maximum %d iterations at some step", max_iter)

@@ -248,23 +248,34 @@ def _forces(
 def _external(
     theta: float,
     omega: float,
+    accel: float,
     fz_sun: float,
     fy_sun: float,
     grav: np.ndarray,
     torque: np.ndarray,
     cent: np.ndarray,
+    spin: np.ndarray,
     sun_iz: int,
     out: np.ndarray,
 ) -> None:
-    """Gravity (turning backwards in the carrier frame), torques, centrifugal, spline."""
+    """Gravity (turning backwards in the carrier frame), torques, frame forces, spline.
+
+    ``cent`` holds m p0 (planets' nominal positions): centrifugal m Ω² p0 and,
+    when the speed changes, the Euler force −m iΩ̇ p0; ``spin`` holds each
+    rotation's inertia times its nominal speed ratio, whose nominal angular
+    acceleration the torques must supply (−Ω̇ I r).
+    """
     c, s = math.cos(theta), math.sin(theta)
     n = out.size
     for i in range(n):
-        out[i] = torque[i] + omega * omega * cent[i]
+        out[i] = torque[i] + omega * omega * cent[i] - accel * spin[i]
     for b in range(0, n, 3):
         # weight -m g e^{-i theta}: z = -m g cos, y = +m g sin
         out[b] += -grav[b] * c
         out[b + 1] += grav[b] * s
+        # Euler force -i Ω̇ m p0: z gains +Ω̇ (m p0)_y, y gains -Ω̇ (m p0)_z
+        out[b] += accel * cent[b + 1]
+        out[b + 1] -= accel * cent[b]
     out[sun_iz] += fz_sun
     out[sun_iz + 1] += fy_sun
 
@@ -281,8 +292,10 @@ def integrate(
     torque: np.ndarray,
     cent: np.ndarray,
     p: tuple,
+    spin: np.ndarray,
     theta: np.ndarray,
     omega: np.ndarray,
+    accel: np.ndarray,
     anchor: np.ndarray,
     sun_force: np.ndarray,
     dt: float,
@@ -298,8 +311,10 @@ def integrate(
         Centrifugal softening per Ω² (diagonal -m on translations).
     g_unit : array (n, n)
         Coriolis matrix per Ω (skew).
-    theta, omega : arrays (n_steps + 1,)
-        Carrier angle and speed at every step.
+    spin : array (n,)
+        Inertia × nominal speed ratio of each rotation (0 on translations).
+    theta, omega, accel : arrays (n_steps + 1,)
+        Carrier angle, speed and angular acceleration at every step.
     anchor : array (n_steps + 1, 4)
         Ring-centre offset in the carrier frame (z, y) and its rate.
     sun_force : array (n_steps + 1, 2)
@@ -338,8 +353,11 @@ def integrate(
     # state at step 0
     em, eo, fmesh = _forces(x, v, theta[0], omega[0], anchor[0], p, f, fd, jk, jc, False)
     sun_iz = p[21]
-    _external(theta[0], omega[0], sun_force[0, 0], sun_force[0, 1], grav, torque, cent, sun_iz, fe)
-    kx = k_lin @ x + omega[0] ** 2 * (k_cent @ x)
+    _external(
+        theta[0], omega[0], accel[0], sun_force[0, 0], sun_force[0, 1], grav, torque, cent,
+        spin, sun_iz, fe,
+    )  # fmt: skip
+    kx = k_lin @ x + omega[0] ** 2 * (k_cent @ x) + 0.5 * accel[0] * (g_unit @ x)
     rhs = fe - kx - f - fd - c_lin @ v - omega[0] * (g_unit @ v)
     a = rhs / mass
     e_lin = 0.5 * x @ (k_lin @ x) + 0.5 * omega[0] ** 2 * x @ (k_cent @ x)
@@ -359,7 +377,10 @@ def integrate(
     inv_bdt2 = 1.0 / (beta * dt * dt)
     for s in range(1, n_steps + 1):
         th, om = theta[s], omega[s]
-        _external(th, om, sun_force[s, 0], sun_force[s, 1], grav, torque, cent, sun_iz, fe)
+        al = accel[s]
+        _external(
+            th, om, al, sun_force[s, 0], sun_force[s, 1], grav, torque, cent, spin, sun_iz, fe
+        )
         x1 = x + dt * v + 0.5 * dt * dt * a
         it = 0
         cuts = 0
@@ -369,7 +390,7 @@ def integrate(
             a1 = (x1 - x - dt * v) * inv_bdt2 - (0.5 / beta - 1.0) * a
             v1 = v + dt * ((1.0 - gamma) * a + gamma * a1)
             em, eo, fmesh = _forces(x1, v1, th, om, anchor[s], p, f, fd, jk, jc, True)
-            kx = k_lin @ x1 + om * om * (k_cent @ x1)
+            kx = k_lin @ x1 + om * om * (k_cent @ x1) + 0.5 * al * (g_unit @ x1)
             res = mass * a1 + c_lin @ v1 + om * (g_unit @ v1) + kx + f + fd - fe
             norm = np.sqrt(res @ res)
             # a contact that opens or closes can make a full Newton step
@@ -382,7 +403,11 @@ def integrate(
             cuts = 0
             prev = norm
             jac = (
-                k_lin + om * om * k_cent + jk + (gamma / (beta * dt)) * (c_lin + om * g_unit + jc)
+                k_lin
+                + om * om * k_cent
+                + 0.5 * al * g_unit
+                + jk
+                + (gamma / (beta * dt)) * (c_lin + om * g_unit + jc)
             )
             for i in range(n):
                 jac[i, i] += mass[i] * inv_bdt2
@@ -396,7 +421,6 @@ def integrate(
         em, eo, fmesh = _forces(x1, v1, th, om, anchor[s], p, f, fd, jk, jc, False)
         worst = max(worst, it)
         dxs = x1 - x
-        kx = k_lin @ x1 + om * om * (k_cent @ x1)
         f_damp = fd + c_lin @ v1
         # the work ledger, in the integrator's own discrete form
         w_ext += 0.5 * dxs @ (fe + f_ext_old)

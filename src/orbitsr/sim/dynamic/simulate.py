@@ -148,7 +148,7 @@ def respond(
     mesh_hz = gb.ring_teeth * w0 / (2 * np.pi)
     grid = Grid.of(fs, mesh_hz, spec.steps_per_mesh, spec.warmup_s, n)
     ts = grid.step_times()
-    theta, omega = carrier_angle(ts, w0, op.speed_variation, op.speed_period_s)
+    theta, omega, accel = carrier_angle(ts, w0, op.speed_variation, op.speed_period_s)
     torque = op.torque_kNm * 1e3
     ratio = 1.0 + gb.ring_teeth / gb.sun_teeth
     load = op.non_torque_load_kN
@@ -162,7 +162,7 @@ def respond(
         settle = 6.0 / max(st.damping_ratio * 2 * np.pi * st.natural_frequency_hz, 1e-3)
     t0 = ts[0] - min(settle, 600.0)
     tf = np.arange(t0, ts[-1] + 2.0 / fine_fs, 1.0 / fine_fs)
-    thf, omf = carrier_angle(tf, w0, op.speed_variation, op.speed_period_s)
+    thf, omf, _ = carrier_angle(tf, w0, op.speed_variation, op.speed_period_s)
     moment = np.zeros(tf.size, complex)
     bend = _source(case, "main_shaft_bending", off, MainShaftBending)
     if bend is not None:
@@ -257,7 +257,9 @@ def respond(
         pinhole=pin,
         gravity_on=grav is not None,
     )
-    rec = run(stage, theta, omega, anchor, sun_force, grid.dt, grid.every, spec.newton_tol_m)
+    rec = run(
+        stage, theta, omega, accel, anchor, sun_force, grid.dt, grid.every, spec.newton_tol_m
+    )
 
     # -- outputs at the output instants from t = 0 -------------------------------------
     keep = slice(grid.n_warm, grid.n_warm + n)
