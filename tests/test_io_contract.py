@@ -499,15 +499,41 @@ def test_unknown_units_are_refused(raw_run_file, path, units, hint):
 def test_unknown_moment_and_bearing_units(raw_run_file):
     def moment(f):
         f["loads/torque"] = np.ones(200)
-        f["loads/torque"].attrs["units"] = "kN·m"
+        f["loads/torque"].attrs["units"] = "lbf·ft"
 
-    check_refused(raw_run_file(moment), "/loads/torque", "'kN·m'")
+    check_refused(raw_run_file(moment), "/loads/torque", "'lbf·ft'")
 
     def bearing(f):
         f["planet_bearing/tangential"] = np.ones((200, 3, 2, 6))
         f["planet_bearing/tangential"].attrs["units"] = "lbf"
 
     check_refused(raw_run_file(bearing, name="b.h5"), "/planet_bearing/tangential", "'lbf'")
+
+
+def test_loads_in_kNm_and_the_bending_frame_are_read(raw_run_file):
+    """The contract allows kN·m for /loads and names the bending gauges' frame."""
+
+    def loads(f):
+        f["loads/torque"] = np.full(200, 325.0)
+        f["loads/torque"].attrs["units"] = "kN·m"
+        f["loads/bending_y"] = np.zeros(200)
+        f["loads/bending_z"] = np.full(200, 60.0)
+        f["loads/bending_z"].attrs["units"] = "kN·m"
+        f["loads"].attrs["bending_frame"] = "fixed"
+
+    run = open_run(raw_run_file(loads))
+    assert run["/loads/torque"][0] == pytest.approx(325e3)
+    assert run["/loads/bending_z"][0] == pytest.approx(60e3)
+    assert run.bending_frame == "fixed"
+    assert open_run(raw_run_file(name="plain.h5")).bending_frame == "rotating"
+
+
+def test_unknown_bending_frame_is_refused(raw_run_file):
+    def frame(f):
+        f["loads/torque"] = np.ones(200)
+        f["loads"].attrs["bending_frame"] = "rotatng"
+
+    check_refused(raw_run_file(frame), "bending_frame", "'rotating'")
 
 
 def test_bearing_planet_axis_must_match_n_planets(raw_run_file):

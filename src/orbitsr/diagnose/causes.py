@@ -92,6 +92,7 @@ class Cause:
     transform: Callable[[Pair, np.ndarray], np.ndarray] | None = None
     gain_column: bool = False
     uses_simulation: bool = False  # its columns follow the (turned) simulated lines
+    free_phasor: bool = False  # a free shaft-fixed phasor per line (no fixed direction)
 
     @property
     def key(self) -> str:
@@ -177,6 +178,7 @@ def _phasor_cause(
             components=keys,
             scaling=scaling,
             build=build,
+            free_phasor=True,
         )
 
     return make
@@ -425,6 +427,8 @@ def _angle_offset(variant: str) -> Callable[[list[Pair], Context], Cause | None]
 
 
 def _load_offset(effect: str, prefix: str, description: str) -> Callable[..., Cause | None]:
+    """Constant offsets of load-share quantities (a planet's Kγ shifts its rows' Kγ too)."""
+
     def make(pairs: list[Pair], ctx: Context) -> Cause | None:
         keys = [k for k in ctx.load_keys if k.startswith(prefix) and k.count(":") <= 1]
         if not keys:
@@ -432,7 +436,10 @@ def _load_offset(effect: str, prefix: str, description: str) -> Callable[..., Ca
 
         def build(pair: Pair, u: np.ndarray, c: Context) -> list[Column]:
             zero = np.zeros_like(u)
-            return [Column(zero, {k: 1.0 + 0j}) for k in keys]
+            return [
+                Column(zero, {m: 1.0 + 0j for m in c.load_keys if m == k or m.startswith(k + ":")})
+                for k in keys
+            ]
 
         return Cause(
             effect,

@@ -262,7 +262,7 @@ def _causes(
 
     def shrinks_model(c: Cause, fit: ModelFit) -> bool:
         """A shaft-fixed correction that makes the model's own present lines smaller."""
-        if c.kind != "missing_effect" or c.scaling != "constant":
+        if c.kind != "missing_effect" or not c.free_phasor or c.scaling != "constant":
             return False
         contrib = search._contribution(fit, c)
         change, present_lines = 0.0, False
@@ -301,7 +301,8 @@ def _causes(
                 c,
             )
         )
-    entries.sort(key=lambda e: (not e[0]["physical"], -e[0]["evidence"]))
+    # best model's score first; a cause whose own share is nil rides on another's model
+    entries.sort(key=lambda e: (not e[0]["physical"], e[0]["evidence"] <= 0, e[0]["score"]))
     for r, c in entries:
         twins = [
             (o, oc)

@@ -29,6 +29,7 @@ from orbitsr.diagnose.decompose import Pair
 __all__ = ["MIN_GAIN", "ModelFit", "Ranking", "Search", "rank"]
 
 MIN_GAIN = 6.0  # score units: BIC's "strong evidence"
+MIN_Z = 3.0  # a missing effect's parameters must stand this many SE clear of zero
 VAR_FLOOR = 1e-18  # (1 nm)²: a noise-free simulation still has rounding
 
 
@@ -242,12 +243,12 @@ class Search:
             x = self._outer(causes, nl)
         theta, _, chi2, ar = self._solve(causes, x)
         k = ar.shape[1] + x.size
-        dof = max(self.n_train - k, 1)
         scale = np.linalg.norm(ar, axis=0)
         scale[scale == 0] = 1.0
         a_s = ar / scale
         try:
-            cov = np.linalg.inv(a_s.T @ a_s) * max(1.0, chi2 / dof)
+            # the weights hold the model error (τ, ρ): no further over-dispersion factor
+            cov = np.linalg.inv(a_s.T @ a_s)
             se = np.sqrt(np.maximum(np.diag(cov), 0.0)) / scale
         except np.linalg.LinAlgError:
             se = np.full(theta.size, np.nan)
@@ -340,11 +341,29 @@ class Search:
         for cause in fit.causes:
             if cause.kind != "missing_effect":
                 continue
+            z = self._z(fit, cause)
+            if z < MIN_Z:
+                out.append(
+                    f"{cause.effect}'s parameters stand only {z:.1f} standard errors from zero"
+                )
             if cause.effect == "gravity":
                 value = fit.parameters(cause).get("sun_sag_m", (0.0, 0.0))[0]
                 if value < 0:
                     out.append("gravity would point up")
         return out
+
+    @staticmethod
+    def _z(fit: ModelFit, cause: Cause) -> float:
+        """Largest |parameter| / SE of an additive cause in ``fit``."""
+        j = 0
+        for c in fit.causes:
+            lin = c.n_params - len(c.nonlinear)
+            if c is cause:
+                th, se = fit.theta[j : j + lin], fit.theta_se[j : j + lin]
+                ok = se > 0
+                return float(np.max(np.abs(th[ok]) / se[ok])) if ok.any() else math.inf
+            j += lin
+        return math.inf
 
     def _contribution(self, fit: ModelFit, cause: Cause) -> dict[str, np.ndarray]:
         """The orbit correction of one additive cause in each pair, m."""
