@@ -172,6 +172,10 @@ def _forces(
         )  # fmt: skip
         k = kmean[j] * kf
         e, slope, h, share = _dead_zone(d, backlash[j], SMOOTH)
+        # how the damping's fade-in changes with the deflection (inside the rounding)
+        dshare = 0.0
+        if 0.0 < share < 1.0:
+            dshare = 1.0 / SMOOTH if d > -0.5 * backlash[j] else -1.0 / SMOOTH
         fs = k * e
         # damping acts while the teeth touch, faded in with the contact
         fdamp = cmesh[j] * dd * share
@@ -184,7 +188,7 @@ def _forces(
             for a in range(n):
                 if w[j, a] != 0.0:
                     for b in range(n):
-                        jk[a, b] += k * slope * w[j, a] * w[j, b]
+                        jk[a, b] += (k * slope + cmesh[j] * dd * dshare) * w[j, a] * w[j, b]
                         jc[a, b] += cmesh[j] * share * w[j, a] * w[j, b]
     # planet bearings: isotropic, radial clearance, contact on closure
     for i in range(bear.shape[0]):
@@ -215,14 +219,20 @@ def _forces(
             k2[1, 1] = kb[i] * (slope * uy * uy + gr * (1.0 - uy * uy))
             k2[0, 1] = kb[i] * (slope - gr) * uz * uy
             k2[1, 0] = k2[0, 1]
+            # the damping's fade-in with the closure (inside the rounding)
+            dsl = 1.0 / SMOOTH if slope < 1.0 else 0.0
+            gz, gy = cb[i] * dsl * vz, cb[i] * dsl * vy
             for a in range(n):
                 ba0, ba1 = bear[i, 0, a], bear[i, 1, a]
                 if ba0 == 0.0 and ba1 == 0.0:
                     continue
                 for b in range(n):
                     bb0, bb1 = bear[i, 0, b], bear[i, 1, b]
-                    jk[a, b] += ba0 * (k2[0, 0] * bb0 + k2[0, 1] * bb1) + ba1 * (
-                        k2[1, 0] * bb0 + k2[1, 1] * bb1
+                    dr = uz * bb0 + uy * bb1  # d r / d x_b
+                    jk[a, b] += (
+                        ba0 * (k2[0, 0] * bb0 + k2[0, 1] * bb1)
+                        + ba1 * (k2[1, 0] * bb0 + k2[1, 1] * bb1)
+                        + (ba0 * gz + ba1 * gy) * dr
                     )
                     jc[a, b] += cb[i] * slope * (ba0 * bb0 + ba1 * bb1)
     # the sun's stop at the float clearance (radial, no damping)
