@@ -291,6 +291,62 @@ def _external(
 
 
 @njit(cache=True)
+def _mv(a: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """a @ x by plain loops: the same rounding on every machine (no BLAS dispatch)."""
+    n = x.size
+    out = np.zeros(a.shape[0])
+    for i in range(a.shape[0]):
+        acc = 0.0
+        for j in range(n):
+            acc += a[i, j] * x[j]
+        out[i] = acc
+    return out
+
+
+@njit(cache=True)
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    acc = 0.0
+    for i in range(a.size):
+        acc += a[i] * b[i]
+    return acc
+
+
+@njit(cache=True)
+def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Gaussian elimination with partial pivoting (a is overwritten).
+
+    Written out rather than LAPACK so that a run regenerates bit for bit on
+    any machine (the bundled dataset's test compares them exactly).
+    """
+    n = b.size
+    x = b.copy()
+    for k in range(n):
+        piv = k
+        big = abs(a[k, k])
+        for i in range(k + 1, n):
+            if abs(a[i, k]) > big:
+                big = abs(a[i, k])
+                piv = i
+        if piv != k:
+            for j in range(n):
+                a[k, j], a[piv, j] = a[piv, j], a[k, j]
+            x[k], x[piv] = x[piv], x[k]
+        inv = 1.0 / a[k, k]
+        for i in range(k + 1, n):
+            m = a[i, k] * inv
+            if m != 0.0:
+                for j in range(k + 1, n):
+                    a[i, j] -= m * a[k, j]
+                x[i] -= m * x[k]
+    for k in range(n - 1, -1, -1):
+        acc = x[k]
+        for j in range(k + 1, n):
+            acc -= a[k, j] * x[j]
+        x[k] = acc / a[k, k]
+    return x
+
+
+@njit(cache=True)
 def integrate(
     x0: np.ndarray,
     mass: np.ndarray,
@@ -367,15 +423,15 @@ def integrate(
         theta[0], omega[0], accel[0], sun_force[0, 0], sun_force[0, 1], grav, torque, cent,
         spin, sun_iz, fe,
     )  # fmt: skip
-    kx = k_lin @ x + omega[0] ** 2 * (k_cent @ x) + 0.5 * accel[0] * (g_unit @ x)
-    rhs = fe - kx - f - fd - c_lin @ v - omega[0] * (g_unit @ v)
+    kx = _mv(k_lin, x) + omega[0] ** 2 * _mv(k_cent, x) + 0.5 * accel[0] * _mv(g_unit, x)
+    rhs = fe - kx - f - fd - _mv(c_lin, v) - omega[0] * _mv(g_unit, v)
     a = rhs / mass
-    e_lin = 0.5 * x @ (k_lin @ x) + 0.5 * omega[0] ** 2 * x @ (k_cent @ x)
-    energy = 0.5 * v @ (mass * v) + e_lin + em + eo
+    e_lin = 0.5 * _dot(x, _mv(k_lin, x)) + 0.5 * omega[0] ** 2 * _dot(x, _mv(k_cent, x))
+    energy = 0.5 * _dot(v, mass * v) + e_lin + em + eo
     w_ext = 0.0
     w_exc = 0.0
     w_damp = 0.0
-    f_damp_old = fd + c_lin @ v
+    f_damp_old = fd + _mv(c_lin, v)
     f_ext_old = fe.copy()
     fmesh_old = fmesh.copy()
     e_mesh_old = em
@@ -400,9 +456,9 @@ def integrate(
             a1 = (x1 - x - dt * v) * inv_bdt2 - (0.5 / beta - 1.0) * a
             v1 = v + dt * ((1.0 - gamma) * a + gamma * a1)
             em, eo, fmesh = _forces(x1, v1, th, om, anchor[s], p, f, fd, jk, jc, True)
-            kx = k_lin @ x1 + om * om * (k_cent @ x1) + 0.5 * al * (g_unit @ x1)
-            res = mass * a1 + c_lin @ v1 + om * (g_unit @ v1) + kx + f + fd - fe
-            norm = np.sqrt(res @ res)
+            kx = _mv(k_lin, x1) + om * om * _mv(k_cent, x1) + 0.5 * al * _mv(g_unit, x1)
+            res = mass * a1 + _mv(c_lin, v1) + om * _mv(g_unit, v1) + kx + f + fd - fe
+            norm = math.sqrt(_dot(res, res))
             # a contact that opens or closes can make a full Newton step
             # overshoot: back off along it (halving) until the residual falls
             if norm > prev and norm > 1e-3 and cuts < 20:
@@ -421,7 +477,7 @@ def integrate(
             )
             for i in range(n):
                 jac[i, i] += mass[i] * inv_bdt2
-            step = np.linalg.solve(jac, res)
+            step = _solve(jac, res)
             x1 = x1 - step
             it += 1
             if np.max(np.abs(step)) < tol or it >= max_iter:
@@ -431,10 +487,10 @@ def integrate(
         em, eo, fmesh = _forces(x1, v1, th, om, anchor[s], p, f, fd, jk, jc, False)
         worst = max(worst, it)
         dxs = x1 - x
-        f_damp = fd + c_lin @ v1
+        f_damp = fd + _mv(c_lin, v1)
         # the work ledger, in the integrator's own discrete form
-        w_ext += 0.5 * dxs @ (fe + f_ext_old)
-        w_damp += 0.5 * dxs @ (f_damp + f_damp_old)
+        w_ext += 0.5 * _dot(dxs, fe + f_ext_old)
+        w_damp += 0.5 * _dot(dxs, f_damp + f_damp_old)
         # what the mesh potentials changed beyond the work of their forces
         dmech = 0.0
         for j in range(n_mesh):
@@ -452,8 +508,8 @@ def integrate(
             k = s // every
             xs[k] = x
             fm[k] = fmesh
-            e_lin = 0.5 * x @ (k_lin @ x) + 0.5 * om * om * x @ (k_cent @ x)
-            ledger[k, 0] = 0.5 * v @ (mass * v) + e_lin + em + eo
+            e_lin = 0.5 * _dot(x, _mv(k_lin, x)) + 0.5 * om * om * _dot(x, _mv(k_cent, x))
+            ledger[k, 0] = 0.5 * _dot(v, mass * v) + e_lin + em + eo
             ledger[k, 1] = w_ext
             ledger[k, 2] = w_exc
             ledger[k, 3] = w_damp
