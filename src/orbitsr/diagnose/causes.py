@@ -293,6 +293,12 @@ def _moment_cause(
         keep = sel & (strength > 1e-3 * float(np.max(strength * sel)))
         if not keep.any():
             return None
+        if which == "simulated":
+            # a rigid model lacks what its own strong moments would do: some strongly
+            # driven line the measurement holds must be missing from the model
+            strong = keep & (strength > 0.1 * float(np.max(strength * keep)))
+            if not (strong & ~ctx.simulated_present).any():
+                return None
 
         def build(pair: Pair, u: np.ndarray, c: Context) -> list[Column]:
             mom = moments(pair)
