@@ -13,8 +13,9 @@ damping, so the work ledger the loop keeps closes to the Newton tolerance; the
 unresolved mesh modes (1-2 kHz at ~800 Hz steps) stay bounded, and they are
 driven only through the < 50 Hz excitations.
 
-This module imports numba; only :mod:`orbitsr.sim.dynamic.integrate` imports it,
-inside a function, so ``import orbitsr`` stays free of numba.
+This module (and :mod:`orbitsr.sim.dynamic.linalg`) imports numba; only
+:mod:`orbitsr.sim.dynamic.integrate` imports it, inside a function, so
+``import orbitsr`` stays free of numba.
 """
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ import math
 
 import numpy as np
 from numba import njit
+
+from orbitsr.sim.dynamic.linalg import _dot, _mv, _solve
 
 __all__ = ["SMOOTH", "integrate"]
 
@@ -288,62 +291,6 @@ def _external(
         out[b + 1] -= accel * cent[b]
     out[sun_iz] += fz_sun
     out[sun_iz + 1] += fy_sun
-
-
-@njit(cache=True)
-def _mv(a: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """a @ x by plain loops: the same rounding on every machine (no BLAS dispatch)."""
-    n = x.size
-    out = np.zeros(a.shape[0])
-    for i in range(a.shape[0]):
-        acc = 0.0
-        for j in range(n):
-            acc += a[i, j] * x[j]
-        out[i] = acc
-    return out
-
-
-@njit(cache=True)
-def _dot(a: np.ndarray, b: np.ndarray) -> float:
-    acc = 0.0
-    for i in range(a.size):
-        acc += a[i] * b[i]
-    return acc
-
-
-@njit(cache=True)
-def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Gaussian elimination with partial pivoting (a is overwritten).
-
-    Written out rather than LAPACK so that a run regenerates bit for bit on
-    any machine (the bundled dataset's test compares them exactly).
-    """
-    n = b.size
-    x = b.copy()
-    for k in range(n):
-        piv = k
-        big = abs(a[k, k])
-        for i in range(k + 1, n):
-            if abs(a[i, k]) > big:
-                big = abs(a[i, k])
-                piv = i
-        if piv != k:
-            for j in range(n):
-                a[k, j], a[piv, j] = a[piv, j], a[k, j]
-            x[k], x[piv] = x[piv], x[k]
-        inv = 1.0 / a[k, k]
-        for i in range(k + 1, n):
-            m = a[i, k] * inv
-            if m != 0.0:
-                for j in range(k + 1, n):
-                    a[i, j] -= m * a[k, j]
-                x[i] -= m * x[k]
-    for k in range(n - 1, -1, -1):
-        acc = x[k]
-        for j in range(k + 1, n):
-            acc -= a[k, j] * x[j]
-        x[k] = acc / a[k, k]
-    return x
 
 
 @njit(cache=True)
