@@ -221,6 +221,8 @@ def _load_variable(pair: Pair, name: str) -> float | None:
 def _per_load(pairs: list[Pair], ctx: Context, intercept: bool) -> Cause | None:
     """Main-shaft and carrier deflection without moment data: 1p ∝ non-torque load."""
     k = _one_p(pairs)
+    if all(p.measured.moment is not None or p.simulated.moment is not None for p in pairs):
+        return None  # with moment data the compliance acts on the moments themselves
     train = [p for p in pairs if p.role == "train"]
     loads = [_load_variable(p, "non_torque_load") for p in pairs]
     if k is None or any(x is None for x in loads) or not ctx.measured_present[k, BWD]:

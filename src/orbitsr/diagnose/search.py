@@ -331,8 +331,13 @@ class Search:
         return -hi, hi
 
     def score(self, fit: ModelFit) -> float:
-        """Held-out χ² in over-dispersion units, plus ln(n) per parameter."""
-        return fit.chi2_held + fit.n_params * math.log(max(self.n_train, 2))
+        """Held-out χ² plus ln(n) per fitted parameter (BIC).
+
+        Removing lines the measurement lacks is no fit to the training pair (its
+        one parameter is an attenuation between 0 and 1), so it costs nothing.
+        """
+        k = sum(c.n_params for c in fit.causes if c.kind != "spurious_in_simulation")
+        return fit.chi2_held + k * math.log(max(self.n_train, 2))
 
     # -- physics checks ----------------------------------------------------
     def _flags(self, fit: ModelFit) -> list[str]:
@@ -411,7 +416,8 @@ def _greedy(
             f = search.evaluate((*current.causes, c))
             if physical and f.flags:
                 continue
-            if f.score < current.score - MIN_GAIN and (best is None or f.score < best.score):
+            need = 0.0 if c.kind == "spurious_in_simulation" else MIN_GAIN
+            if f.score < current.score - need and (best is None or f.score < best.score):
                 best = f
         if best is None:
             return current
