@@ -120,6 +120,67 @@ def run_case(case: phasorgen.Case) -> dict:
     return row
 
 
+# -- the rig and its model: the dynamic model measured, the quasi-static one simulated --
+
+DYNAMIC_EFFECTS = (
+    "carrier_runout",
+    "gravity",
+    "main_shaft_bending",
+    "structural_flexibility",
+    "gear_coupling_misalignment",
+    "planet_runout",
+    "mesh_variation",
+    "planet_position_error",
+    "row_load_asymmetry",
+)
+
+
+def dynamic_case(effect: str, seed: int, seconds: float) -> dict:
+    """Measured: orbitsr's dynamic model of grc-rated (every mechanism, 2 µm noise);
+    simulated: the quasi-static model with ``effect`` withheld. Trains at 22.1 rpm,
+    -200 kN; judged at 14.7 rpm, +200 kN."""
+    from orbitsr.sim import load_case
+    from orbitsr.sim.dynamic import simulate as dynamic
+    from orbitsr.sim.model import simulate as quasi_static
+
+    runs = []
+    for rpm, load in ((22.1, -200.0), (14.7, 200.0)):
+        span = seconds * 22.1 / rpm
+        m_case, s_case = load_case("grc-rated"), load_case(f"withheld-{effect}")
+        for c in (m_case, s_case):
+            c.operating.rpm, c.operating.non_torque_load_kN = rpm, load
+        m = dynamic(m_case, seconds=span, seed=seed, probe_noise_um=2.0, truth=False).run
+        s = quasi_static(s_case, seconds=span, seed=seed).run
+        m.name, s.name = f"dyn-{effect}-{rpm}rpm.h5", f"qs-{effect}-{rpm}rpm.h5"
+        runs.append((m, s))
+    t0 = time.perf_counter()
+    result = gap(*runs[0], heldout=[runs[1]])
+    doc = result.to_dict()
+    g, b = doc["gap"], doc["baseline"]
+    return {
+        "case": f"dynamic-vs-quasi-static-{effect}-s{seed}",
+        "kind": "withheld",
+        "withheld": effect,
+        "first_missing": result.first_missing_effect,
+        "recommended": doc["recommended"],
+        "missing_recommended": any(
+            c["kind"] == "missing_effect" and c["recommended"] for c in doc["causes"]
+        ),
+        "before": g["heldout_before_m"],
+        "after": g["heldout_after_m"],
+        "floor": g["noise_floor_m"],
+        "shrink": g["heldout_shrink"],
+        "shrink_above_floor": g["heldout_shrink_above_floor"],
+        "baseline_after": b["heldout_after_m"],
+        "baseline_shrink": b["heldout_shrink"],
+        "baseline_shrink_above_floor": b["heldout_shrink"],
+        "baseline_first": b["largest_difference"],
+        "main_line": None,
+        "irreducible": float("nan"),
+        "seconds": time.perf_counter() - t0,
+    }
+
+
 def summarise(rows: list[dict]) -> tuple[str, list[str]]:
     withheld = [r for r in rows if r["kind"] == "withheld"]
     special = [r for r in rows if r["kind"] != "withheld"]
@@ -168,8 +229,60 @@ def main() -> None:
     parser.add_argument(
         "--only", nargs="*", help="run only cases whose name contains one of these"
     )
+    parser.add_argument(
+        "--generator",
+        choices=("phasor", "dynamic"),
+        default="phasor",
+        help="phasor: the independent generator; dynamic: orbitsr's dynamic model measured, "
+        "its quasi-static model with one effect withheld simulated",
+    )
     args = parser.parse_args()
     rows = []
+    if args.generator == "dynamic":
+        for seed in range(args.seeds):
+            for effect in DYNAMIC_EFFECTS:
+                if args.only and not any(o in effect for o in args.only):
+                    continue
+                row = dynamic_case(effect, seed, args.seconds)
+                rows.append(row)
+                print(
+                    f"{row['case']:52s} first {row['first_missing']!s:26s} held-out "
+                    f"{row['before'] * 1e6:7.2f} -> {row['after'] * 1e6:6.2f} um (baseline "
+                    f"{row['baseline_after'] * 1e6:6.2f}) rec {','.join(row['recommended'])}",
+                    flush=True,
+                )
+        summary, table = summarise(rows)
+        print(summary)
+        if not args.no_docs:
+            body = "\n".join(
+                [
+                    "## Gap diagnosis, rig against model (`bench/gap.py --generator dynamic`)",
+                    "",
+                    f"Measured {time.strftime('%Y-%m-%d')}: the measured side is orbitsr's "
+                    "dynamic lumped-parameter model of grc-rated (every mechanism, 2 µm probe "
+                    "noise), the simulated side the quasi-static model with one effect "
+                    f"withheld; {args.seconds:g} s, training 22.1 rpm and -200 kN, held-out "
+                    "14.7 rpm and +200 kN. The two models differ in form (the dynamic one puts "
+                    "the spline's lines at the sun's speed relative to the carrier and a 1p, "
+                    "its coupling's 2p through uneven tooth loading), so every line carries "
+                    "model-form error besides the withheld effect. The baseline's line naming "
+                    "is not scored here.",
+                    "",
+                    *table,
+                    "",
+                    "| case | first missing effect | recommended | held-out before → after µm "
+                    "| baseline after µm |",
+                    "|---|---|---|---|---|",
+                    *[
+                        f"| {r['case']} | {r['first_missing']} | {', '.join(r['recommended'])} "
+                        f"| {r['before'] * 1e6:.2f} → {r['after'] * 1e6:.2f} "
+                        f"| {r['baseline_after'] * 1e6:.2f} |"
+                        for r in rows
+                    ],
+                ]
+            )
+            update_section("gap-dynamic", body)
+        return
     with tempfile.TemporaryDirectory() as tmp:
         out = args.keep or Path(tmp)
         for case in phasorgen.standard_suite(out, seeds=args.seeds, seconds=args.seconds):

@@ -52,13 +52,15 @@ class Context:
 
     ``measured_present`` / ``simulated_present``: (K, 2) booleans, True where
     any training pair has the line clearly present; ``excess``: lines the
-    simulation has well above the measurement (spurious candidates);
+    simulation has well above the measurement (no missing effect acts there);
+    ``spurious``: lines the simulation has and the measurement lacks;
     ``moment_ok``: lines where the main-shaft moment is clearly present.
     """
 
     measured_present: np.ndarray
     simulated_present: np.ndarray
     excess: np.ndarray
+    spurious: np.ndarray
     alpha: float
     torque_ref_kNm: float | None
     load_keys: list[str]
@@ -361,8 +363,8 @@ def _gain_cause(
 
 
 def _spurious(pairs: list[Pair], ctx: Context) -> Cause | None:
-    """Lines the model has and the measurement lacks (or holds far smaller): attenuated."""
-    cells = ctx.excess
+    """Lines the model has and the measurement lacks: attenuated."""
+    cells = ctx.spurious
     if not cells.any():
         return None
     orders = [pairs[0].terms[k].order for k in np.flatnonzero(cells.any(axis=1))]

@@ -137,7 +137,9 @@ def _context(train: list[Pair], alpha: float) -> Context:
     excess = np.zeros_like(mp)
     for p in train:
         m, s = p.measured, p.simulated
-        pm, ps = present(m.phasor, m.var), present(s.phasor, s.var)
+        # one detection limit for both runs: a noise-free model's 0.1 µm line the
+        # measurement cannot resolve is not "spurious"
+        pm, ps = present(m.phasor, p.difference_var), present(s.phasor, p.difference_var)
         mp |= pm
         sp |= ps
         se = np.sqrt(p.difference_var)
@@ -149,6 +151,7 @@ def _context(train: list[Pair], alpha: float) -> Context:
         measured_present=mp,
         simulated_present=sp,
         excess=excess,
+        spurious=sp & ~mp,
         alpha=alpha,
         torque_ref_kNm=torque if torque else None,
         load_keys=keys,

@@ -3,11 +3,12 @@
 For each line of a pair the measured and the simulated phasor are compared
 per whirl direction (the complex orbit z + i y: forward e^{+iφ}, backward
 e^{−iφ}) and per probe channel (z = Re[(F + B̄) e^{iφ}], y = Im[(F − B̄) e^{iφ}]).
-A phasor is *present* when it stands ``PRESENCE_Z`` standard errors and
-``MIN_AMPLITUDE_M`` above zero; the difference's standard error combines both
-runs' HAC errors, its z-score is |Δ|/SE (under agreement z² is χ² with two
-degrees of freedom, so p = exp(−z²/2)). A phase error is only defined where
-the line is present in both runs.
+A phasor is *present* when it stands ``PRESENCE_Z`` standard errors of the
+difference (one detection limit for both runs) and ``MIN_AMPLITUDE_M`` above
+zero; the difference's standard error combines both runs' HAC errors, its
+z-score is |Δ|/SE (under agreement z² is χ² with two degrees of freedom, so
+p = exp(−z²/2)). A phase error is only defined where the line is present in
+both runs.
 """
 
 from __future__ import annotations
@@ -37,8 +38,10 @@ def status(m: complex, vm: float, s: complex, vs: float) -> tuple[str, float, fl
     """(status, z, SE) of one compared phasor."""
     se = math.sqrt(max(vm + vs, 1e-30))
     z = abs(m - s) / se
-    pm = bool(present(np.array([m]), np.array([vm]))[0])
-    ps = bool(present(np.array([s]), np.array([vs]))[0])
+    # one detection limit for both runs (the difference's): a noise-free model's line
+    # the measurement could not resolve is not called spurious
+    pm = bool(present(np.array([m]), np.array([vm + vs]))[0])
+    ps = bool(present(np.array([s]), np.array([vm + vs]))[0])
     if pm and not ps:
         return "missing_in_simulation", z, se
     if ps and not pm:
@@ -53,7 +56,7 @@ def _row(
 ) -> dict[str, Any]:
     st, z, se = status(m, vm, s, vs)
     both = st in ("mismatched",) or (
-        st == "agrees" and bool(present(np.array([m, s]), np.array([vm, vs])).all())
+        st == "agrees" and bool(present(np.array([m, s]), np.full(2, vm + vs)).all())
     )
     term = pair.terms[k]
     return {
