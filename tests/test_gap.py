@@ -413,3 +413,4 @@ def test_gap_report_section(tmp_path):
     html = write_report(tmp_path, m, gap=gap(m, s, heldout=(mh, sh))).read_text()
     assert '<section id="gap">' in html and "planet_runout" in html
     assert "held-out orbit before and after" in html
+    assert "(measured) vs" in html and "(simulated)" in html

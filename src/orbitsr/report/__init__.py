@@ -106,8 +106,15 @@ def render_report(inputs: ReportInputs) -> str:
         body = env.get_template(s.template).render(**ctx)
         rendered.append({"name": s.name, "title": s.title, "body": Markup(body)})
     css = Markup(env.get_template("report.css").render())
+    title = f"orbitsr report: {Path(inputs.run.name).name}"
+    if inputs.gap is not None and inputs.gap.pairs:
+        pair = inputs.gap.pairs[0]
+        title = (
+            f"orbitsr gap: {Path(pair.measured.name).name} (measured) vs "
+            f"{Path(pair.simulated.name).name} (simulated)"
+        )
     return env.get_template("base.html.j2").render(
-        title=f"orbitsr report: {Path(inputs.run.name).name}",
+        title=title,
         run=inputs.run.name,
         css=css,
         sections=rendered,
