@@ -118,3 +118,13 @@ def test_debug_shows_the_traceback(cli, tmp_path):
 def test_usage_errors_exit_2(cli):
     assert cli.invoke(main, ["inspect"]).exit_code == 2
     assert cli.invoke(main, ["inspekt"]).exit_code == 2
+
+
+def test_the_library_prints_nothing_itself():
+    """Warnings of orbitsr's loggers reach no terminal unless the caller configures logging."""
+    import subprocess
+    import sys
+
+    code = "import logging, orbitsr; logging.getLogger('orbitsr.sim.dynamic').warning('w')"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0 and out.stderr == ""

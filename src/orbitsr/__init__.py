@@ -10,6 +10,8 @@ The notebook API::
     result.equations_
 """
 
+import logging
+
 from orbitsr.compare import compare
 from orbitsr.describe import describe
 from orbitsr.discover import Discovery, discover
@@ -20,6 +22,10 @@ from orbitsr.loadshare import load_share
 from orbitsr.run import Gearbox, Run
 
 __version__ = "0.1.0"
+
+# A silent library: without this, Python's last-resort handler prints warnings
+# (e.g. a dynamic step that needed many Newton iterations) to stderr.
+logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 __all__ = [
     "Discovery",
