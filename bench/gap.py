@@ -173,7 +173,10 @@ def dynamic_case(effect: str, seed: int, seconds: float) -> dict:
         "shrink_above_floor": g["heldout_shrink_above_floor"],
         "baseline_after": b["heldout_after_m"],
         "baseline_shrink": b["heldout_shrink"],
-        "baseline_shrink_above_floor": b["heldout_shrink"],
+        "baseline_shrink_above_floor": (
+            (g["heldout_before_m"] - b["heldout_after_m"])
+            / (g["heldout_before_m"] - g["noise_floor_m"])
+        ),
         "baseline_first": b["largest_difference"],
         "main_line": None,
         "irreducible": float("nan"),
@@ -194,11 +197,13 @@ def summarise(rows: list[dict]) -> tuple[str, list[str]]:
     ours_f = [r["shrink_above_floor"] for r in withheld]
     base_f = [r["baseline_shrink_above_floor"] for r in withheld]
     nw, ns = len(withheld), len(special)
+    scored = any(r["main_line"] is not None for r in withheld)
+    base_cell = f"{base_first}/{nw} ({100 * base_first / nw:.0f} %)" if scored else "not scored"
     lines = [
         "| figure | orbitsr gap | naive baseline | target |",
         "|---|---|---|---|",
         f"| withheld effect first among missing effects | {first}/{nw} ({100 * first / nw:.0f} %) "
-        f"| {base_first}/{nw} ({100 * base_first / nw:.0f} %) | ≥ 95 % |",
+        f"| {base_cell} | ≥ 95 % |",
         f"| absolute held-out shrink, median | {100 * statistics.median(ours):.1f} % "
         f"| {100 * statistics.median(base):.1f} % | |",
         f"| absolute held-out shrink, minimum | {100 * min(ours):.1f} % "
@@ -206,11 +211,15 @@ def summarise(rows: list[dict]) -> tuple[str, list[str]]:
         f"| shrink of the gap above the noise floor, median | "
         f"{100 * statistics.median(ours_f):.1f} % | {100 * statistics.median(base_f):.1f} % "
         "| ≥ 80 % |",
-        f"| offset-only and spurious-only named as such, no missing effect recommended "
-        f"| {named}/{ns} ({100 * named / max(ns, 1):.0f} %) | 0/{ns} (0 %) | ≥ 95 % |",
+        "| offset-only and spurious-only named as such, no missing effect recommended "
+        + (
+            f"| {named}/{ns} ({100 * named / ns:.0f} %) | 0/{ns} (0 %) | ≥ 95 % |"
+            if ns
+            else "| none in this suite | | |"
+        ),
     ]
     summary = (
-        f"withheld first {first}/{nw} (baseline {base_first}/{nw}); median absolute held-out "
+        f"withheld first {first}/{nw} (baseline {base_cell}); median absolute held-out "
         f"shrink {100 * statistics.median(ours):.1f} % (baseline "
         f"{100 * statistics.median(base):.1f} %), min {100 * min(ours):.1f} % (baseline "
         f"{100 * min(base):.1f} %); offset/spurious named {named}/{ns}"
