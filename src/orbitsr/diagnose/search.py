@@ -55,19 +55,28 @@ class ModelFit:
     def keys(self) -> frozenset[str]:
         return frozenset(c.key for c in self.causes)
 
-    def parameters(self, cause: Cause) -> dict[str, tuple[float, float]]:
-        """{name: (value, se)} of ``cause`` in this model."""
-        out: dict[str, tuple[float, float]] = {}
+    def linear(self, cause: Cause) -> slice:
+        """Where ``cause``'s linear parameters sit in ``theta`` (causes in model order)."""
         j = 0
         for c in self.causes:
-            nl = len(c.nonlinear)
-            lin = c.n_params - nl
+            lin = c.n_params - len(c.nonlinear)
             if c is cause:
-                for i, name in enumerate(c.nonlinear):
-                    out[name] = (float(self.x[i]), float("nan"))
-                for i, name in enumerate(c.param_names[nl:]):
-                    out[name] = (float(self.theta[j + i]), float(self.theta_se[j + i]))
+                return slice(j, j + lin)
             j += lin
+        raise KeyError(cause.key)
+
+    def parameters(self, cause: Cause) -> dict[str, tuple[float, float]]:
+        """{name: (value, se)} of ``cause`` in this model."""
+        # x belongs to the one nonlinear cause; others have no nonlinear names
+        out = {n: (float(v), float("nan")) for n, v in zip(cause.nonlinear, self.x, strict=False)}
+        sl = self.linear(cause)
+        for name, v, se in zip(
+            cause.param_names[len(cause.nonlinear) :],
+            self.theta[sl],
+            self.theta_se[sl],
+            strict=True,
+        ):
+            out[name] = (float(v), float(se))
         return out
 
 
@@ -360,31 +369,21 @@ class Search:
     @staticmethod
     def _z(fit: ModelFit, cause: Cause) -> float:
         """Largest |parameter| / SE of an additive cause in ``fit``."""
-        j = 0
-        for c in fit.causes:
-            lin = c.n_params - len(c.nonlinear)
-            if c is cause:
-                th, se = fit.theta[j : j + lin], fit.theta_se[j : j + lin]
-                ok = se > 0
-                return float(np.max(np.abs(th[ok]) / se[ok])) if ok.any() else math.inf
-            j += lin
-        return math.inf
+        sl = fit.linear(cause)
+        th, se = fit.theta[sl], fit.theta_se[sl]
+        ok = se > 0
+        return float(np.max(np.abs(th[ok]) / se[ok])) if ok.any() else math.inf
 
     def _contribution(self, fit: ModelFit, cause: Cause) -> dict[str, np.ndarray]:
         """The orbit correction of one additive cause in each pair, m."""
-        j = 0
+        theta = fit.theta[fit.linear(cause)]
         out: dict[str, np.ndarray] = {}
-        for c in fit.causes:
-            lin = c.n_params - len(c.nonlinear)
-            if c is cause:
-                for p in (*self.train, *self.held):
-                    cols = c.build(p, p.simulated.phasor, self.ctx)
-                    total = np.zeros_like(p.simulated.phasor)
-                    for i, col in enumerate(cols):
-                        total = total + fit.theta[j + i] * col.orbit
-                    out[p.label] = total
-                return out
-            j += lin
+        for p in (*self.train, *self.held):
+            cols = cause.build(p, p.simulated.phasor, self.ctx)
+            out[p.label] = sum(
+                (t * col.orbit for t, col in zip(theta, cols, strict=True)),
+                np.zeros_like(p.simulated.phasor),
+            )
         return out
 
 
