@@ -48,8 +48,12 @@ def lines_run(
     seed: int = 0,
     load_kN: float | None = 0.0,
     name: str = "run",
+    moments: dict[float, tuple[complex, complex]] | None = None,
 ) -> Run:
-    """A run whose orbit is the given lines (order: forward, backward) plus white noise."""
+    """A run whose orbit is the given lines (order: forward, backward) plus white noise.
+
+    ``moments``: main-shaft moment lines (N·m, rotating frame) written to /loads.
+    """
     fs = 100.0
     n = round(seconds * fs)
     kin = Kinematics(GRC, rpm * RPM, fs, n)
@@ -60,13 +64,14 @@ def lines_run(
     if sigma:
         rng = np.random.default_rng(seed)
         w += sigma * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
-    return Run(
-        gearbox=GRC,
-        sample_rate_hz=fs,
-        data={"/sun/y": w.imag, "/sun/z": w.real, "/speed/main_shaft": rpm * RPM},
-        non_torque_load_kN=load_kN,
-        name=name,
-    )
+    data = {"/sun/y": w.imag, "/sun/z": w.real, "/speed/main_shaft": rpm * RPM}
+    if moments is not None:
+        m = np.zeros(n, complex)
+        for q, (f, b) in moments.items():
+            e = np.exp(1j * q * kin.carrier_angle)
+            m += f * e + b * np.conj(e)
+        data |= {"/loads/bending_y": m.imag, "/loads/bending_z": m.real}
+    return Run(gearbox=GRC, sample_rate_hz=fs, data=data, non_torque_load_kN=load_kN, name=name)
 
 
 def with_lines(base: dict, **changes: tuple[complex, complex]) -> dict:
@@ -191,6 +196,26 @@ def test_two_loads_separate_structural_flexibility_from_carrier_runout():
         200.0,
         200.0,
     ]
+
+
+def test_deflection_proportional_to_load_is_found_with_moment_data_too():
+    """The issue's case: the model lacks a 1p ∝ the non-torque load; both runs carry the
+    measured moments (rotor weight 60 kN·m minus F·0.5 m, a space-fixed moment: backward 1p)."""
+
+    def moments(load_kN: float) -> dict:
+        return {1.0: (0j, 1j * (60e3 - 500.0 * load_kN)), 2.0: (2e3 + 0j, 0j)}
+
+    m = lines_run(_flex_lines(-200.0), load_kN=-200.0, moments=moments(-200.0))
+    s = lines_run(BASE_LINES, sigma=0, load_kN=-200.0, moments=moments(-200.0))
+    mh = lines_run(
+        _flex_lines(200.0), rpm=14.7, seconds=180, seed=1, load_kN=200.0, moments=moments(200.0)
+    )
+    sh = lines_run(
+        BASE_LINES, rpm=14.7, seconds=180, sigma=0, load_kN=200.0, moments=moments(200.0)
+    )
+    result = gap(m, s, heldout=(mh, sh))
+    assert result.first_missing_effect == "structural_flexibility"
+    assert result.to_dict()["gap"]["heldout_shrink"] > 0.9
 
 
 # -- honest figures ------------------------------------------------------------

@@ -220,11 +220,33 @@ def _load_variable(pair: Pair, name: str) -> float | None:
     return {"non_torque_load": op.non_torque_load_kN, "torque": op.torque_kNm}[name]
 
 
-def _per_load(pairs: list[Pair], ctx: Context, intercept: bool) -> Cause | None:
-    """Main-shaft and carrier deflection without moment data: 1p ∝ non-torque load."""
+def _loads_differ_at_1p(pairs: list[Pair]) -> bool:
+    """Whether a training pair's model lacks part of the measured 1p moment (5 SE, 5 %)."""
     k = _one_p(pairs)
-    if all(p.measured.moment is not None or p.simulated.moment is not None for p in pairs):
-        return None  # with moment data the compliance acts on the moments themselves
+    for p in pairs:
+        m, s = p.measured.moment, p.simulated.moment
+        if p.role != "train" or k is None or m is None or s is None:
+            continue
+        d = abs(m[k, BWD] - s[k, BWD])
+        var = p.measured.moment_var
+        se = 0.0 if var is None else float(np.sqrt(var[k, BWD]))
+        if d > 5 * se and d > 0.05 * abs(m[k, BWD]):
+            return True
+    return False
+
+
+def _per_load(pairs: list[Pair], ctx: Context, intercept: bool) -> Cause | None:
+    """Main-shaft and carrier deflection: a backward 1p ∝ the non-torque load.
+
+    Without moment data, with an optional constant (the rotor weight's share);
+    with moment data only where the model's loads match the measured 1p moment
+    (a model driven by the measured loads): where they do not, the missing moment
+    itself (``main_shaft_bending``) is the cause to weigh.
+    """
+    k = _one_p(pairs)
+    moments = all(p.measured.moment is not None or p.simulated.moment is not None for p in pairs)
+    if moments and (intercept or _loads_differ_at_1p(pairs)):
+        return None
     train = [p for p in pairs if p.role == "train"]
     loads = [_load_variable(p, "non_torque_load") for p in pairs]
     if k is None or any(x is None for x in loads) or not ctx.measured_present[k, BWD]:
@@ -264,7 +286,12 @@ def _per_load(pairs: list[Pair], ctx: Context, intercept: bool) -> Cause | None:
 
 
 def _moment_cause(
-    effect: str, description: str, which: str, orders: Callable[[float], bool], variant: str
+    effect: str,
+    description: str,
+    which: str,
+    orders: Callable[[float], bool],
+    variant: str,
+    qualify: bool = True,
 ) -> Callable[[list[Pair], Context], Cause | None]:
     """A compliance c (complex) on main-shaft moment phasors.
 
@@ -285,6 +312,8 @@ def _moment_cause(
     def make(pairs: list[Pair], ctx: Context) -> Cause | None:
         if any(moments(p) is None for p in pairs):
             return None
+        if not qualify and _loads_differ_at_1p(pairs):
+            return None  # the model lacks part of the moment: main_shaft_bending weighs that
         sel = (
             np.array([orders(t.order) for t in pairs[0].terms])[:, None]
             & ctx.measured_present
@@ -297,7 +326,7 @@ def _moment_cause(
         keep = sel & (strength > 1e-3 * float(np.max(strength * sel)))
         if not keep.any():
             return None
-        if which == "simulated":
+        if which == "simulated" and qualify:
             # a rigid model lacks what its own strong moments would do: some strongly
             # driven line the measurement holds must be missing from the model
             strong = keep & (strength > 0.1 * float(np.max(strength * keep)))
@@ -490,6 +519,14 @@ _MISSING_EFFECTS: list[Callable[[list[Pair], Context], Cause | None]] = [
         "simulated",
         lambda q: q > 0,
         "compliance on the model's moments",
+    ),
+    _moment_cause(
+        "structural_flexibility",
+        "main-shaft and carrier deflection under the rotor moment: a compliance on the 1p moment",
+        "simulated",
+        lambda q: abs(q - 1) < 1e-9,
+        "compliance on the model's 1p moment",
+        qualify=False,
     ),
     _moment_cause(
         "main_shaft_bending",
