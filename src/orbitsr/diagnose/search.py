@@ -12,7 +12,8 @@ a free phasor per line never beats a two-parameter cause that carries over.
 The search: the best combination of model-error causes (angle offset,
 parameter errors, spurious lines); for every missing effect, the best model
 that contains it; then the recommended combination, grown greedily from the
-best of those while the score improves by more than ``MIN_GAIN``.
+best of those while the score improves by more than ``MIN_GAIN``; of the
+models within ``TIE`` of it, the one leaving the smallest absolute gap.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from orbitsr.diagnose.decompose import Pair
 __all__ = ["MIN_GAIN", "ModelFit", "Ranking", "Search", "rank"]
 
 MIN_GAIN = 6.0  # score units: BIC's "strong evidence"
+TIE = 2.0  # score units within which two models are equally supported
 MIN_Z = 3.0  # a missing effect's parameters must stand this many SE clear of zero
 VAR_FLOOR = 1e-18  # (1 nm)²: a noise-free simulation still has rounding
 
@@ -366,6 +368,12 @@ class Search:
                     out.append("gravity would point up")
         return out
 
+    def absolute_gap(self, fit: ModelFit) -> float:
+        """Σ over held-out pairs of |measured − corrected|², m²."""
+        return float(
+            sum(np.sum(np.abs(p.measured.phasor - fit.corrected[p.label]) ** 2) for p in self.held)
+        )
+
     @staticmethod
     def _z(fit: ModelFit, cause: Cause) -> float:
         """Largest |parameter| / SE of an additive cause in ``fit``."""
@@ -437,6 +445,10 @@ def rank(search: Search, missing: list[Cause], nuisance: list[Cause]) -> Ranking
         recommended = _greedy(search, start.causes, [*missing, *nuisance])
         if attempt == 0:
             search.set_model_error(*search.model_error(recommended))
+    # Models the held-out χ² cannot tell apart (within TIE of the best) are equally
+    # supported; of those, recommend the one leaving the smallest absolute gap (m).
+    ties = [f for f in search.cache.values() if not f.flags and f.score <= recommended.score + TIE]
+    recommended = min(ties, key=lambda f: (search.absolute_gap(f), f.score))
     best_for: dict[str, ModelFit] = {}
     for fit in search.cache.values():
         for c in fit.causes:
