@@ -596,62 +596,57 @@ def _render_gap(doc: dict[str, Any], show_all: bool) -> None:
             "—" if op["torque_kNm"] is None else f"{op['torque_kNm']:.0f}",
         )
     con.print(runs)
-    rows = [w for w in doc["where"] if w["channel"] == "orbit" and w["status"] != "agrees"]
-    rows.sort(key=lambda w: -w["difference_m"])
-    where = Table(title="where the model departs (per whirl, largest first)", title_justify="left")
-    for col in (
-        "pair",
-        "component",
-        "whirl",
-        "measured µm",
-        "simulated µm",
-        "Δ µm",
-        "SE µm",
-        "z",
-        "phase err",
-        "status",
-    ):
-        left = col in ("pair", "component", "whirl", "status")
-        where.add_column(col, justify="left" if left else "right", overflow="fold")
-    for w in rows if show_all else rows[:12]:
-        phase = w["phase_error_rad"]
-        where.add_row(
-            escape(Path(w["pair"]).stem),
-            escape(w["component"]),
-            w["whirl"],
-            _um(w["measured_m"]),
-            _um(w["simulated_m"]),
-            _um(w["difference_m"]),
-            _um(w["difference_se_m"]),
-            f"{w['z']:.0f}",
-            "absent" if phase is None else f"{phase:+.3f}",
-            w["status"],
+    short = {
+        "missing_in_simulation": "missing",
+        "spurious_in_simulation": "spurious",
+        "mismatched": "mismatch",
+    }
+    for pair in dict.fromkeys(w["pair"] for w in doc["where"]):
+        rows = [
+            w
+            for w in doc["where"]
+            if w["pair"] == pair and w["channel"] == "orbit" and w["status"] != "agrees"
+        ]
+        rows.sort(key=lambda w: -w["difference_m"])
+        where = Table(
+            title=f"where the model departs: {escape(pair)} (F/B whirl; z = Δ/SE)",
+            title_justify="left",
         )
-    con.print(where)
-    causes = Table(title="which cause (best first)", title_justify="left")
-    for col in ("cause", "kind", "parameterisation", "evidence", "held-out after µm", "note"):
-        left = col in ("cause", "kind", "parameterisation", "note")
-        causes.add_column(col, justify="left" if left else "right", overflow="fold")
+        for col in ("component", "", "meas µm", "sim µm", "Δ µm", "z", "phase", "status"):
+            left = col in ("component", "", "status")
+            where.add_column(col, justify="left" if left else "right", no_wrap=True)
+        for w in rows if show_all else rows[:8]:
+            phase = w["phase_error_rad"]
+            where.add_row(
+                escape(w["component"]),
+                w["whirl"][0].upper(),
+                f"{w['measured_m'] * 1e6:.2f}",
+                f"{w['simulated_m'] * 1e6:.2f}",
+                f"{w['difference_m'] * 1e6:.2f}",
+                f"{w['z']:.0f}",
+                "absent" if phase is None else f"{phase:+.2f}",
+                short.get(w["status"], w["status"]),
+            )
+        con.print(where)
+    causes = Table(title="which cause (best first; ★ recommended)", title_justify="left")
+    for col in ("cause", "kind", "evidence", "after µm"):
+        left = col in ("cause", "kind")
+        causes.add_column(col, justify="left" if left else "right", no_wrap=True)
     shown = [c for c in doc["causes"] if show_all or (c["physical"] and c["evidence"] > 0)]
     for c in shown:
-        note = []
-        if c["recommended"]:
-            note.append("recommended")
-        if c["indistinguishable_from"]:
-            note.append("indistinguishable from " + ", ".join(c["indistinguishable_from"]))
-        note += c["flags"]
         causes.add_row(
-            c["effect"],
+            ("★ " if c["recommended"] else "  ") + c["effect"],
             c["kind"],
-            escape(c["variant"]),
-            f"{c['evidence']:.1f}",
-            _um(c["heldout_after_m"]),
-            escape("; ".join(note)),
+            f"{c['evidence']:.0f}",
+            f"{c['heldout_after_m'] * 1e6:.2f}",
         )
     con.print(causes)
     for c in shown:
-        for text in c["separated_by"]:
-            con.print(f"note: {escape(text)}")
+        notes = [c["variant"]]
+        if c["indistinguishable_from"]:
+            notes.append("indistinguishable from " + ", ".join(c["indistinguishable_from"]))
+        notes += c["flags"] + c["separated_by"]
+        con.print(f"  {escape(c['effect'])}: {escape('; '.join(notes))}")
     g, b = doc["gap"], doc["baseline"]
     con.print(f"recommended: [bold]{', '.join(doc['recommended']) or 'nothing'}[/bold]")
     grows = g["heldout_after_m"] > g["heldout_before_m"]
