@@ -82,41 +82,47 @@ def _canon(label: str) -> str:
     }.get(label, label)
 
 
+def _row(result, name: str, kind: str, withheld: str | None, seconds: float) -> dict:
+    """One case's figures, ours beside the naive baseline's."""
+    doc = result.to_dict()
+    g, b = doc["gap"], doc["baseline"]
+    before, floor = g["heldout_before_m"], g["noise_floor_m"]
+    return {
+        "case": name,
+        "kind": kind,
+        "withheld": withheld,
+        "first_missing": result.first_missing_effect,
+        "recommended": doc["recommended"],
+        "recommended_kinds": {c["kind"] for c in doc["causes"] if c["recommended"]},
+        "before": before,
+        "after": g["heldout_after_m"],
+        "floor": floor,
+        "shrink": g["heldout_shrink"],
+        "shrink_above_floor": g["heldout_shrink_above_floor"],
+        "baseline_after": b["heldout_after_m"],
+        "baseline_shrink": b["heldout_shrink"],
+        "baseline_shrink_above_floor": (
+            (before - b["heldout_after_m"]) / (before - floor) if before > floor else 0.0
+        ),
+        "baseline_first": _canon(b["largest_difference"]),
+        "main_line": None,
+        "irreducible": float("nan"),
+        "seconds": seconds,
+    }
+
+
 def run_case(case: phasorgen.Case) -> dict:
     t0 = time.perf_counter()
     train = [(open_run(p.measured), open_run(p.simulated)) for p in case.train]
     held = [(open_run(p.measured), open_run(p.simulated)) for p in case.heldout]
     result = gap(*train[0], heldout=held, train=train[1:])
-    doc = result.to_dict()
-    rec_kinds = {c["kind"] for c in doc["causes"] if c["recommended"]}
-    g, b = doc["gap"], doc["baseline"]
-    row = {
-        "case": case.name,
-        "kind": case.kind,
-        "withheld": case.withheld,
-        "first_missing": result.first_missing_effect,
-        "recommended": doc["recommended"],
-        "missing_recommended": "missing_effect" in rec_kinds,
-        "before": g["heldout_before_m"],
-        "after": g["heldout_after_m"],
-        "floor": g["noise_floor_m"],
-        "shrink": g["heldout_shrink"],
-        "shrink_above_floor": g["heldout_shrink_above_floor"],
-        "baseline_after": b["heldout_after_m"],
-        "baseline_shrink": b["heldout_shrink"],
-        "baseline_first": _canon(b["largest_difference"]),
-        "main_line": main_line(case),
-        "irreducible": irreducible(case),
-        "seconds": time.perf_counter() - t0,
-    }
-    floor, before = row["floor"], row["before"]
-    row["baseline_shrink_above_floor"] = (
-        (before - row["baseline_after"]) / (before - floor) if before > floor else 0.0
-    )
+    row = _row(result, case.name, case.kind, case.withheld, time.perf_counter() - t0)
+    row["main_line"], row["irreducible"] = main_line(case), irreducible(case)
+    missing = "missing_effect" in row["recommended_kinds"]
     if case.kind == "offset_only":
-        row["named"] = "angle_offset" in doc["recommended"] and not row["missing_recommended"]
+        row["named"] = "angle_offset" in row["recommended"] and not missing
     elif case.kind == "spurious_only":
-        row["named"] = "spurious_in_simulation" in rec_kinds and not row["missing_recommended"]
+        row["named"] = "spurious_in_simulation" in row["recommended_kinds"] and not missing
     return row
 
 
@@ -155,33 +161,8 @@ def dynamic_case(effect: str, seed: int, seconds: float) -> dict:
         runs.append((m, s))
     t0 = time.perf_counter()
     result = gap(*runs[0], heldout=[runs[1]])
-    doc = result.to_dict()
-    g, b = doc["gap"], doc["baseline"]
-    return {
-        "case": f"dynamic-vs-quasi-static-{effect}-s{seed}",
-        "kind": "withheld",
-        "withheld": effect,
-        "first_missing": result.first_missing_effect,
-        "recommended": doc["recommended"],
-        "missing_recommended": any(
-            c["kind"] == "missing_effect" and c["recommended"] for c in doc["causes"]
-        ),
-        "before": g["heldout_before_m"],
-        "after": g["heldout_after_m"],
-        "floor": g["noise_floor_m"],
-        "shrink": g["heldout_shrink"],
-        "shrink_above_floor": g["heldout_shrink_above_floor"],
-        "baseline_after": b["heldout_after_m"],
-        "baseline_shrink": b["heldout_shrink"],
-        "baseline_shrink_above_floor": (
-            (g["heldout_before_m"] - b["heldout_after_m"])
-            / (g["heldout_before_m"] - g["noise_floor_m"])
-        ),
-        "baseline_first": b["largest_difference"],
-        "main_line": None,
-        "irreducible": float("nan"),
-        "seconds": time.perf_counter() - t0,
-    }
+    name = f"dynamic-vs-quasi-static-{effect}-s{seed}"
+    return _row(result, name, "withheld", effect, time.perf_counter() - t0)
 
 
 def summarise(rows: list[dict]) -> tuple[str, list[str]]:
@@ -196,7 +177,11 @@ def summarise(rows: list[dict]) -> tuple[str, list[str]]:
     base = [r["baseline_shrink"] for r in withheld]
     ours_f = [r["shrink_above_floor"] for r in withheld]
     base_f = [r["baseline_shrink_above_floor"] for r in withheld]
-    nw, ns = len(withheld), len(special)
+    nw, ns = max(len(withheld), 1), len(special)
+    ours = ours or [0.0]
+    base = base or [0.0]
+    ours_f = ours_f or [0.0]
+    base_f = base_f or [0.0]
     scored = any(r["main_line"] is not None for r in withheld)
     base_cell = f"{base_first}/{nw} ({100 * base_first / nw:.0f} %)" if scored else "not scored"
     lines = [
