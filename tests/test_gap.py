@@ -109,6 +109,22 @@ def test_angle_offset_is_found_and_sized():
     assert g["heldout_after_m"] < 3 * g["noise_floor_m"] < 0.05 * g["heldout_before_m"]
 
 
+def test_probe_angle_is_found_and_sized():
+    """A model whose probe pair sits 3° round from the rig's: the whole orbit turned."""
+    turn = math.radians(3.0)
+    m, mh = lines_run(BASE_LINES), lines_run(BASE_LINES, rpm=14.7, seconds=180, seed=1)
+    turned = {
+        q: (f * np.exp(1j * turn), b * np.exp(1j * turn)) for q, (f, b) in BASE_LINES.items()
+    }
+    s, sh = lines_run(turned, sigma=0), lines_run(turned, rpm=14.7, seconds=180, sigma=0)
+    doc = gap(m, s, heldout=(mh, sh)).to_dict()
+    c = cause(doc, "angle_offset")
+    assert c["recommended"] and c["variant"] == "probe angle and gain"
+    assert c["parameters"]["probe_angle_rad"]["value"] == pytest.approx(-turn, abs=0.002)
+    assert "missing_effect" not in recommended_kinds(doc)
+    assert doc["gap"]["heldout_shrink"] > 0.95
+
+
 def test_parameter_error_recalibrates_the_carrier_runout():
     big = with_lines(BASE_LINES, q1=tuple(1.12 * x for x in BASE_LINES[1.0]))
     m, mh = lines_run(BASE_LINES), lines_run(BASE_LINES, rpm=14.7, seconds=180, seed=1)

@@ -427,20 +427,24 @@ def _angle_offset(variant: str) -> Callable[[list[Pair], Context], Cause | None]
         "signal phase and gain": (["signal_phase_rad"], True),
         "shaft angle, signal phase and gain": (["shaft_angle_rad", "signal_phase_rad"], True),
         "start time": (["start_time_s"], False),
+        "probe angle and gain": (["probe_angle_rad"], True),
     }[variant]
     names, gain = spec
 
     def transform(pair: Pair, x: np.ndarray) -> np.ndarray:
         d = np.array([1.0, -1.0])[None, :]
         phase = np.zeros((len(pair.terms), 1))
+        turn = 0.0  # a probe pair mounted at another angle turns the whole orbit
         for name, v in zip(names, x, strict=True):
             if name == "shaft_angle_rad":
                 phase = phase + pair.orders[:, None] * v
             elif name == "signal_phase_rad":
                 phase = phase + v
+            elif name == "probe_angle_rad":
+                turn = v
             else:
                 phase = phase + 2 * math.pi * pair.frequency_hz[:, None] * v
-        return pair.simulated.phasor * np.exp(1j * d * phase)
+        return pair.simulated.phasor * np.exp(1j * d * phase) * np.exp(1j * turn)
 
     def make(pairs: list[Pair], ctx: Context) -> Cause | None:
         def build(pair: Pair, u: np.ndarray, c: Context) -> list[Column]:
@@ -625,6 +629,7 @@ _NUISANCE: list[Callable[[list[Pair], Context], Cause | None]] = [
     _angle_offset("signal phase and gain"),
     _angle_offset("shaft angle, signal phase and gain"),
     _angle_offset("start time"),
+    _angle_offset("probe angle and gain"),
     _gain_cause("carrier_runout", _is("carrier", (1,)), False),
     _gain_cause("carrier_runout", _is("carrier", (1,)), True),
     _gain_cause("gear_coupling_misalignment", _is("carrier", (2, 4, 6)), False),

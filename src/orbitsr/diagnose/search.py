@@ -308,18 +308,16 @@ class Search:
 
         if nl.key not in self.angles:
             alone = (nl,)
+            lo, hi = self._bounds(nl)
             grids = []
-            fc = min(abs(p.frequency_hz[0] / p.terms[0].order) for p in self.train)
-            for name in nl.nonlinear:
-                span = {"start_time_s": 0.5 / fc, "signal_phase_rad": math.pi / 2}.get(
-                    name, math.pi
-                )
+            for name, edge in zip(nl.nonlinear, hi, strict=True):
+                # half a turn of the shaft or half a carrier period, strictly inside the bounds
+                span = 0.999 * (edge / 2 if name in ("start_time_s", "shaft_angle_rad") else edge)
                 grids.append(np.linspace(-span, span, 73 if len(nl.nonlinear) == 1 else 25))
             points = np.array(np.meshgrid(*grids)).reshape(len(grids), -1).T
             costs = [float(self._solve(alone, p)[2]) for p in points]
             best: np.ndarray | None = None
             best_cost = math.inf
-            lo, hi = self._bounds(nl)
             for i in np.argsort(costs)[:3]:
                 out = optimize.least_squares(
                     lambda x: self._solve(alone, x)[1], points[i], bounds=(lo, hi)
@@ -337,7 +335,11 @@ class Search:
     def _bounds(self, nl: Cause) -> tuple[np.ndarray, np.ndarray]:
         """A signal phase beyond ±π/2 is a sign of the gain: keep the gain positive."""
         fc = min(abs(p.frequency_hz[0] / p.terms[0].order) for p in self.train)
-        span = {"start_time_s": 1.0 / fc, "signal_phase_rad": math.pi / 2}
+        span = {
+            "start_time_s": 1.0 / fc,
+            "signal_phase_rad": math.pi / 2,
+            "probe_angle_rad": math.pi / 2,
+        }
         hi = np.array([span.get(n, 2 * math.pi) for n in nl.nonlinear])
         return -hi, hi
 
