@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
@@ -11,6 +12,8 @@ import orbitsr
 from orbitsr.cli import main
 from orbitsr.io import write_run
 from tests.conftest import known_run
+
+DATASETS = Path(__file__).resolve().parents[1] / "datasets"
 
 
 @pytest.fixture
@@ -128,3 +131,29 @@ def test_the_library_prints_nothing_itself():
     code = "import logging, orbitsr; logging.getLogger('orbitsr.sim.dynamic').warning('w')"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0 and out.stderr == ""
+
+
+def test_no_output_may_overwrite_an_input(tmp_path):
+    """--json, --csv or -o pointed at an input is refused before anything runs (issue 19)."""
+    import hashlib
+    import shutil
+
+    run = tmp_path / "in.h5"
+    shutil.copy(DATASETS / "grc-rated.h5", run)
+    other = tmp_path / "model.h5"
+    shutil.copy(DATASETS / "grc-flexible-model.h5", other)
+    case = tmp_path / "mine.truth.json"
+    case.write_text('[mine]\nextends = "grc-rated"\n')
+    digest = {p: hashlib.sha256(p.read_bytes()).hexdigest() for p in (run, other, case)}
+    attempts = [
+        ["inspect", str(run), "--json", str(tmp_path / "." / "in.h5")],
+        ["discover", str(run), "--json", str(run)],
+        ["gap", str(run), str(other), "--json", str(other)],
+        ["compare", str(run), str(other), "--csv", str(run)],
+        ["synth", "mine", "--case-file", str(case), "-o", str(tmp_path / "mine.h5"), "--force"],
+    ]
+    for args in attempts:
+        result = CliRunner().invoke(main, args)
+        assert result.exit_code == 2, (args, result.output)
+        assert "refusing to overwrite" in result.output, result.output
+    assert digest == {p: hashlib.sha256(p.read_bytes()).hexdigest() for p in digest}

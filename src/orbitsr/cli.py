@@ -8,6 +8,7 @@ stderr and exit code 2 (``--debug`` shows the traceback instead).
 from __future__ import annotations
 
 import logging
+import os
 import sys
 import traceback
 from pathlib import Path
@@ -40,8 +41,64 @@ REPORT_OPTION = click.option(
 )
 
 
+# Parameters that name files a command reads, and files it writes.
+INPUT_PARAMS = (
+    "run",
+    "runs",
+    "baseline",
+    "measured",
+    "simulated",
+    "heldout",
+    "train_extra",
+    "source",
+    "against",
+    "map_path",
+    "case_file",
+)
+OUTPUT_PARAMS = ("json_path", "csv_path", "output")
+
+
+def _paths(value: Any) -> list[Path]:
+    if value is None:
+        return []
+    if isinstance(value, (tuple, list)):
+        return [p for v in value for p in _paths(v)]
+    return [Path(value)] if isinstance(value, (str, Path)) else []
+
+
+def _same(a: Path, b: Path) -> bool:
+    try:
+        if a.exists() and b.exists():
+            return os.path.samefile(a, b)
+    except OSError:
+        pass
+    return a.resolve() == b.resolve()
+
+
+class _Guarded(click.Command):
+    """Refuses, before anything runs, an output that would overwrite one of the inputs."""
+
+    def invoke(self, ctx: click.Context) -> Any:
+        inputs = [p for name in INPUT_PARAMS for p in _paths(ctx.params.get(name))]
+        outputs = [p for name in OUTPUT_PARAMS for p in _paths(ctx.params.get(name))]
+        if self.name == "synth":
+            from orbitsr.sim.synth import truth_path
+
+            outputs += [truth_path(p) for p in outputs]
+        for out in outputs:
+            for src in inputs:
+                if _same(out, src):
+                    raise click.UsageError(
+                        f"{out} is also an input of this command ({src}): refusing to overwrite "
+                        "it, even with --force. Write the output to another file"
+                    )
+        return super().invoke(ctx)
+
+
 class _Group(click.Group):
     """Turns library errors into ``Error: ...`` and exit code 2."""
+
+    command_class = _Guarded
 
     def invoke(self, ctx: click.Context) -> Any:
         try:
