@@ -157,3 +157,40 @@ def test_no_output_may_overwrite_an_input(tmp_path):
         assert result.exit_code == 2, (args, result.output)
         assert "refusing to overwrite" in result.output, result.output
     assert digest == {p: hashlib.sha256(p.read_bytes()).hexdigest() for p in digest}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
+def test_a_signal_during_a_long_write_leaves_nothing(tmp_path, sig):
+    """SIGTERM or Ctrl-C while synth writes: one 'Interrupted' line, exit 130, no files."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "long.h5"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "orbitsr.cli",
+            "synth",
+            "grc-rated",
+            "-o",
+            str(out),
+            "--seconds",
+            "20000",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 120
+    while not list(tmp_path.glob(".*.part")) and time.monotonic() < deadline:
+        time.sleep(0.05)  # wait until the run file is being written
+    assert list(tmp_path.glob(".*.part")), "the write never started"
+    proc.send_signal(getattr(signal, sig))
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines()[-1] == "Interrupted"
+    assert list(tmp_path.iterdir()) == []

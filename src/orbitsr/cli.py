@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import logging
 import os
+import signal
 import sys
+import threading
 import traceback
 from pathlib import Path
 from typing import Any
@@ -29,6 +31,22 @@ from orbitsr.units import QUANTITIES
 __all__ = ["main"]
 
 EXIT_ERROR = 2
+EXIT_INTERRUPTED = 130
+
+
+def _interrupted(signum: int, frame: Any) -> None:
+    """SIGTERM or Ctrl-C: remove half-written outputs, say so, exit 130.
+
+    Exiting from the handler (not by raising) because a KeyboardInterrupt raised
+    inside HDF5's C callbacks is swallowed and the write would go on.
+    """
+    from orbitsr.io.atomic import remove_partial_files
+
+    remove_partial_files()
+    sys.stderr.write("Interrupted\n")
+    sys.stderr.flush()
+    os._exit(EXIT_INTERRUPTED)
+
 
 REPORT_OPTION = click.option(
     "--report",
@@ -101,10 +119,16 @@ class _Group(click.Group):
     command_class = _Guarded
 
     def invoke(self, ctx: click.Context) -> Any:
+        main_thread = threading.current_thread() is threading.main_thread()
+        signals = (signal.SIGTERM, signal.SIGINT) if main_thread else ()
+        previous = {sig: signal.signal(sig, _interrupted) for sig in signals}
         try:
             return super().invoke(ctx)
         except (click.exceptions.Exit, click.exceptions.Abort, click.ClickException):
             raise
+        except KeyboardInterrupt:
+            click.echo("Interrupted", err=True)
+            ctx.exit(EXIT_INTERRUPTED)
         except OrbitsrError as exc:
             self._fail(ctx, str(exc))
         except MemoryError:
@@ -116,6 +140,9 @@ class _Group(click.Group):
                 "it does not recognise as invalid; run with --debug for the traceback and "
                 "please report it",
             )
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
 
     @staticmethod
     def _fail(ctx: click.Context, message: str) -> None:

@@ -8,7 +8,18 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["atomic_path", "write_text_atomic"]
+__all__ = ["atomic_path", "remove_partial_files", "write_text_atomic"]
+
+# Temporary files being written now, for a signal handler to remove.
+_ACTIVE: set[Path] = set()
+
+
+def remove_partial_files() -> None:
+    """Remove every temporary file an unfinished :func:`atomic_path` holds."""
+    for path in list(_ACTIVE):
+        with contextlib.suppress(OSError):
+            path.unlink()
+        _ACTIVE.discard(path)
 
 
 @contextlib.contextmanager
@@ -19,20 +30,27 @@ def atomic_path(target: str | os.PathLike[str]) -> Iterator[Path]:
     """
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent)
-    os.close(fd)
-    tmp_path = Path(tmp)
-    # mkstemp makes 0600 files; give the result the permissions open() would.
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp_path, 0o666 & ~umask)
+    tmp_path: Path | None = None
     try:
+        # inside the try: a Ctrl-C right after mkstemp must not leave the .part behind
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent)
+        tmp_path = Path(tmp)
+        _ACTIVE.add(tmp_path)
+        os.close(fd)
+        # mkstemp makes 0600 files; give the result the permissions open() would.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp_path, 0o666 & ~umask)
         yield tmp_path
         os.replace(tmp_path, target)
     except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp_path.unlink()
+        if tmp_path is not None:
+            with contextlib.suppress(FileNotFoundError):
+                tmp_path.unlink()
         raise
+    finally:
+        if tmp_path is not None:
+            _ACTIVE.discard(tmp_path)
 
 
 def write_text_atomic(target: str | os.PathLike[str], text: str) -> None:
