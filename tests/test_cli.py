@@ -194,3 +194,23 @@ def test_a_signal_during_a_long_write_leaves_nothing(tmp_path, sig):
     assert proc.returncode == 130, err
     assert err.strip().splitlines()[-1] == "Interrupted"
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["synth", "grc-rated", "-o", "x.h5", "--seconds", "nan"],
+        ["synth", "grc-rated", "-o", "x.h5", "--seconds", "inf"],
+        ["synth", "grc-rated", "-o", "x.h5", "--seed", "-1"],
+        ["batch", "datasets/grc-rated.h5", "--window", "inf"],
+        ["batch", "datasets/grc-rated.h5", "--window", "nan"],
+        ["discover", "datasets/grc-rated.h5", "--max-seconds", "nan"],
+    ],
+)
+def test_absurd_option_values_are_refused_plainly(args, tmp_path, monkeypatch):
+    monkeypatch.chdir(Path(__file__).resolve().parents[1])
+    args = [str(tmp_path / a) if a == "x.h5" else a for a in args]
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 2
+    assert "Invalid value" in result.output and "unexpected" not in result.output
+    assert not (tmp_path / "x.h5").exists()

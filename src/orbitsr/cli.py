@@ -8,6 +8,7 @@ stderr and exit code 2 (``--debug`` shows the traceback instead).
 from __future__ import annotations
 
 import logging
+import math
 import os
 import signal
 import sys
@@ -91,6 +92,19 @@ def _same(a: Path, b: Path) -> bool:
     except OSError:
         pass
     return a.resolve() == b.resolve()
+
+
+class Positive(click.FloatRange):
+    """A finite number > 0 (click's FloatRange lets nan and inf through)."""
+
+    def __init__(self) -> None:
+        super().__init__(min=0, min_open=True)
+
+    def convert(self, value: Any, param: Any, ctx: Any) -> Any:
+        number = super().convert(value, param, ctx)
+        if not math.isfinite(number):
+            self.fail(f"{value!r} is not a finite number: give a number > 0", param, ctx)
+        return number
 
 
 class _Guarded(click.Command):
@@ -283,15 +297,21 @@ def _render_inspect(info: dict[str, Any]) -> None:
     show_default=True,
     help="Most terms (besides the constant) on the Pareto front.",
 )
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of stochastic engines.")
+@click.option(
+    "--seed",
+    type=click.IntRange(min=0),
+    default=0,
+    show_default=True,
+    help="Seed of stochastic engines.",
+)
 @click.option(
     "--budget",
-    type=click.FloatRange(min=0, min_open=True),
+    type=Positive(),
     help="Wall-time budget in seconds for engines that take one (pysr, operon).",
 )
 @click.option(
     "--max-seconds",
-    type=click.FloatRange(min=0, min_open=True),
+    type=Positive(),
     default=4 * 3600.0,
     show_default=True,
     help="Refuse longer runs (discover them in windows with orbitsr batch).",
@@ -549,7 +569,13 @@ def compare(
     help="Folder of index.html (default: reports/<run name>).",
 )
 @click.option("--engine", default="embedded", show_default=True, help="Search backend.")
-@click.option("--seed", type=int, default=0, show_default=True)
+@click.option(
+    "--seed",
+    type=click.IntRange(min=0),
+    default=0,
+    show_default=True,
+    help="Seed of stochastic engines (the embedded engine is deterministic).",
+)
 @click.option(
     "--against",
     multiple=True,
@@ -774,7 +800,7 @@ def _render_gap(doc: dict[str, Any], show_all: bool) -> None:
 @click.option(
     "--resample",
     "resample_hz",
-    type=click.FloatRange(min=0, min_open=True),
+    type=Positive(),
     metavar="HZ",
     help="Interpolate a non-uniform time column onto a uniform HZ grid.",
 )
@@ -827,13 +853,13 @@ def convert(
 @click.option(
     "--window",
     "window_s",
-    type=click.FloatRange(min=0, min_open=True),
+    type=Positive(),
     help="Cut each run into windows of this many seconds.",
 )
 @click.option(
     "--step",
     "step_s",
-    type=click.FloatRange(min=0, min_open=True),
+    type=Positive(),
     help="Seconds between window starts (default: the window, no overlap).",
 )
 @click.option("--workers", type=click.IntRange(min=1), help="Local processes (default: cores).")
@@ -1006,10 +1032,14 @@ class Length(click.ParamType):
 )
 @click.option(
     "--seconds",
-    type=click.FloatRange(min=0, min_open=True),
+    type=Positive(),
     help="Duration (default: the case's).",
 )
-@click.option("--seed", type=int, help="Random seed of noise and dropouts (default: the case's).")
+@click.option(
+    "--seed",
+    type=click.IntRange(min=0),
+    help="Random seed of noise and dropouts (default: the case's).",
+)
 @click.option(
     "--noise", type=Length(), help="Probe noise σ per channel, e.g. 2um (default: the case's)."
 )
