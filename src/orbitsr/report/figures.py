@@ -295,9 +295,9 @@ def gap_bars(where: list[dict[str, Any]]) -> str:
     ax.set_yticks(y, names)
     ax.set_xscale("symlog", linthresh=0.1)
     ax.set_xlabel("|measured − simulated| µm (error bar: 2 SE)")
-    handles = [
-        ax.barh([], [], color=c, label=k.replace("_", " ")) for k, c in _STATUS_COLOR.items()
-    ]
+    from matplotlib.patches import Patch
+
+    handles = [Patch(color=c, label=k.replace("_", " ")) for k, c in _STATUS_COLOR.items()]
     ax.legend(handles=handles, fontsize=7, loc="lower right")
     ax.set_title("where the model departs (first training pair)")
     return svg(fig)
