@@ -125,7 +125,7 @@ def _amplitudes(
     model = fit(data, terms)
     out = {}
     for k, key in enumerate(_keys(terms)):
-        f, b = model.coef[1 + 2 * k], model.coef[2 + 2 * k]
+        f, b = model.phasor(k)
         amp = math.hypot(abs(f), abs(b))
         se = math.sqrt(noise_var * model.inv_gram_diag[1 + 2 * k] / 2)
         out[key] = (amp, se)

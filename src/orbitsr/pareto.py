@@ -54,7 +54,7 @@ def expression(model: Fit) -> tuple[str, str]:
     c0 = model.coef[0]
     z, y = [_fmt(c0.real)], [_fmt(c0.imag)]
     for k, term in enumerate(model.terms):
-        az, pz, ay, py = channel_terms(model.coef[1 + 2 * k], model.coef[2 + 2 * k])
+        az, pz, ay, py = channel_terms(*model.phasor(k))
         z.append(f"{_fmt(az)}*cos({term.name} {_plus(pz)})")
         y.append(f"{_fmt(ay)}*sin({term.name} {_plus(py)})")
     return " + ".join(z), " + ".join(y)
@@ -66,7 +66,7 @@ def sympy_channels(model: Fit, kin: Kinematics) -> tuple[sp.Expr, sp.Expr]:
     z: sp.Expr = sp.Float(c0.real)
     y: sp.Expr = sp.Float(c0.imag)
     for k, term in enumerate(model.terms):
-        az, pz, ay, py = channel_terms(model.coef[1 + 2 * k], model.coef[2 + 2 * k])
+        az, pz, ay, py = channel_terms(*model.phasor(k))
         angle = term.sympy_angle(kin)
         z += sp.Float(az) * sp.cos(angle + sp.Float(pz))
         y += sp.Float(ay) * sp.sin(angle + sp.Float(py))

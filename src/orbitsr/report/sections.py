@@ -24,7 +24,6 @@ from orbitsr.report import figures
 from orbitsr.report.mathml import mathml, paper_equations
 from orbitsr.report.style import color
 from orbitsr.run import Run
-from orbitsr.search.linear import design
 from orbitsr.signal import Spectra, band_filter, spectra
 from orbitsr.signal.spectra import fill_gaps
 
@@ -65,13 +64,10 @@ class ReportInputs:
             d = self.discovery
             if d is None:
                 raise ValueError("the model's terms need a discovery")
-            phi = design(d.selected.terms, self.kin.carrier_angle, self.run.time)
-            coef = d.selected.coef
-            parts = [("offset", np.full(self.run.n_samples, coef[0]))]
-            for k, term in enumerate(d.selected.terms):
-                parts.append(
-                    (term.component, phi[:, 1 + 2 * k : 3 + 2 * k] @ coef[1 + 2 * k : 3 + 2 * k])
-                )
+            model, theta, t = d.selected, self.kin.carrier_angle, self.run.time
+            parts = [("offset", np.full(self.run.n_samples, model.offset))]
+            for k, term in enumerate(model.terms):
+                parts.append((term.component, model.contribution(k, theta, t)))
             self._cache["terms"] = parts
         return self._cache["terms"]
 

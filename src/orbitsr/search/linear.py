@@ -114,6 +114,12 @@ class Fit:
         """(forward, backward) whirl phasors of term ``k``, m."""
         return complex(self.coef[1 + 2 * k]), complex(self.coef[2 + 2 * k])
 
+    def contribution(self, k: int, theta_c: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Term ``k``'s part of w = z + i·y at the given samples: F e^{iφ} + B e^{−iφ}."""
+        f, b = self.phasor(k)
+        e = np.exp(1j * self.terms[k].phase(theta_c, t))
+        return f * e + b * np.conj(e)
+
 
 def fit(data: Data, terms: Sequence[Term]) -> Fit:
     """Least-squares fit of the offset and ``terms`` (both whirl directions)."""

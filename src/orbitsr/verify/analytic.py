@@ -76,7 +76,7 @@ def paper_parameters(
         if comp not in index:
             continue
         k = index[comp]
-        fwd, bwd = model.coef[1 + 2 * k], model.coef[2 + 2 * k]
+        fwd, bwd = model.phasor(k)
         scale = math.cos(alpha) if cos_alpha else 1.0
         whirl[comp] = _major(fwd, bwd)
         if whirl[comp] == "forward":
@@ -90,14 +90,14 @@ def paper_parameters(
             ses[phase] = s.phase_se if whirl[comp] == "forward" else s.backward_phase_se
     if "planet_runout" in index:
         k = index["planet_runout"]
-        fwd, bwd = model.coef[1 + 2 * k], model.coef[2 + 2 * k]
+        fwd, bwd = model.phasor(k)
         whirl["planet_runout"] = _major(fwd, bwd)
         # Eq. 1-2 for planet 1 (φ_1 = 0): amplitude ε_P cos α, phase −β_P − α
         if whirl["planet_runout"] == "forward":
-            amp, theta = abs(fwd), float(np.angle(fwd))
+            size, theta = abs(fwd), float(np.angle(fwd))
         else:
-            amp, theta = abs(bwd), math.pi / 2 - float(np.angle(bwd))
-        params["epsilon_P"] = amp / math.cos(alpha)
+            size, theta = abs(bwd), math.pi / 2 - float(np.angle(bwd))
+        params["epsilon_P"] = size / math.cos(alpha)
         params["beta_P"] = _wrap(-theta - alpha)
     return params, ses, whirl
 
@@ -131,7 +131,7 @@ def _instantiate(model: Fit, kin: Kinematics, whirl: dict[str, str]) -> tuple[sp
     z: sp.Expr = sp.Float(c0.real)
     y: sp.Expr = sp.Float(c0.imag)
     for k, term in enumerate(model.terms):
-        fwd, bwd = complex(model.coef[1 + 2 * k]), complex(model.coef[2 + 2 * k])
+        fwd, bwd = model.phasor(k)
         a = term.sympy_angle(kin)
         parts = {"forward": fwd, "backward": bwd}
         major = whirl.get(term.component) if term.component in PAPER_TERMS else None

@@ -85,7 +85,7 @@ def term_stats(model: Fit, noise_var: float) -> list[TermStats]:
     """
     out = []
     for k in range(len(model.terms)):
-        f, b = model.coef[1 + 2 * k], model.coef[2 + 2 * k]
+        f, b = model.phasor(k)
         se_f = float(np.sqrt(noise_var * model.inv_gram_diag[1 + 2 * k] / 2))
         se_b = float(np.sqrt(noise_var * model.inv_gram_diag[2 + 2 * k] / 2))
         out.append(
