@@ -131,8 +131,24 @@ def test_batch_cli(runs, tmp_path):
             str(tmp_path / "rep"),
         ],
     )
-    assert result.exit_code == 0, result.output
+    # partial failure: the others written, one Error: line per failure, exit code 1
+    assert result.exit_code == 1, result.output
     doc = json.loads(out.read_text())
     assert doc["schema"] == "orbitsr.batch/1" and doc["n_tasks"] == 8 and doc["n_failed"] == 1
-    assert "failed" in result.output and csv.read_text().startswith("run,window")
+    assert "Error: " in result.output and csv.read_text().startswith("run,window")
     assert '<section id="batch">' in (tmp_path / "rep" / "index.html").read_text()
+
+
+def test_batch_with_every_run_failing_writes_nothing_and_an_unknown_engine_fails_first(
+    tmp_path,
+):
+    bad = tmp_path / "bad.h5"
+    bad.write_bytes(b"not hdf5")
+    csv = tmp_path / "trends.csv"
+    csv.write_text("previous\n")
+    result = CliRunner().invoke(main, ["batch", str(bad), "--csv", str(csv)])
+    assert result.exit_code == 2 and "every run failed" in result.output
+    assert csv.read_text() == "previous\n"
+    result = CliRunner().invoke(main, ["batch", str(bad), "--engine", "embeded"])
+    assert result.exit_code == 2 and "embedded" in result.output  # Did you mean ...?
+    assert "component amplitude" not in result.output

@@ -32,6 +32,7 @@ from orbitsr.units import QUANTITIES
 __all__ = ["main"]
 
 EXIT_ERROR = 2
+EXIT_PARTIAL = 1  # batch: some runs failed, the others were written
 EXIT_INTERRUPTED = 130
 
 
@@ -898,8 +899,10 @@ def batch(
     Each source's amplitude and phase against time, load, speed and test case.
     Local processes by default; --scheduler sends the same work to a Dask
     distributed cluster (pip install 'orbitsr[distributed]'). A run that fails
-    is reported in the summary and does not stop the others. Long runs are
-    read window by window, so memory stays bounded.
+    does not stop the others: it is marked in the rows, the others are written,
+    one "Error:" line per failure goes to stderr and the exit code is 1 (2 if
+    every run failed, and then nothing is written). Long runs are read window
+    by window, so memory stays bounded.
 
     \b
     Examples:
@@ -909,7 +912,9 @@ def batch(
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
     from orbitsr.batch import batch as run_batch
+    from orbitsr.search import get_engine
 
+    get_engine(engine)  # an unknown engine fails before any work or output
     columns = (
         TextColumn("discovering"),
         BarColumn(),
@@ -931,6 +936,9 @@ def batch(
             engine=engine,
             progress=tick,
         )
+    good = [r for r in result.rows if not r.get("error")]
+    if not good:  # before any output is written: a failed command writes nothing
+        raise OrbitsrError(f"every run failed; the first: {result.rows[0]['error']}")
     if json_path is not None:
         result.to_json(json_path)
     trends = result.trends()
@@ -955,18 +963,17 @@ def batch(
         table.add_row(label, *cells)
     con.print(table)
     con.print(f"{len(result.rows)} tasks in {result.seconds:.1f} s ({result.scheduler})")
-    for r in result.failures:
-        con.print(
-            f"[red]failed[/red] {escape(r['run'])} window {r['window']}: {escape(r['error'])}"
-        )
-    good = [r for r in result.rows if not r.get("error")]
-    if not good:
-        raise OrbitsrError(f"every run failed; the first: {result.rows[0]['error']}")
-    if report_dir is not None and good:
+    if report_dir is not None:
         first = good[0]
         n, rate = run_length(first["run"])
         window = (round(first["start_s"] * rate), min(n, round(first["end_s"] * rate)))
         _write_report(report_dir, open_run(first["run"], window=window), batch=result)
+    if result.failures:
+        # partial failure: the others are written and tabulated; each failure on stderr
+        for r in result.failures:
+            message = " ".join(f"{r['run']} window {r['window']}: {r['error']}".split())
+            click.echo(f"Error: {message}", err=True)
+        sys.exit(EXIT_PARTIAL)
 
 
 @main.command()
