@@ -214,3 +214,16 @@ def test_absurd_option_values_are_refused_plainly(args, tmp_path, monkeypatch):
     assert result.exit_code == 2
     assert "Invalid value" in result.output and "unexpected" not in result.output
     assert not (tmp_path / "x.h5").exists()
+
+
+def test_percent_changes_never_read_minus_zero():
+    from orbitsr.cli import _percent
+
+    assert [_percent(x) for x in (-0.3, 0.4, 12.6, -27.2, float("nan"), None)] == [
+        "0 %",
+        "0 %",
+        "+13 %",
+        "-27 %",
+        "n/a",
+        "n/a",
+    ]

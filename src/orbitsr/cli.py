@@ -551,7 +551,7 @@ def compare(
         cells = []
         for r in doc["runs"]:
             c = r["components"][comp]
-            pct = "" if r["run"] == doc["baseline"] else f" ({c['pct_change']:+.0f} %)"
+            pct = "" if r["run"] == doc["baseline"] else f" ({_percent(c['pct_change'])})"
             cells.append(f"{c['amplitude_m'] * 1e6:.2f}{pct}")
         table.add_row(comp, *cells)
     _console().print(table)
@@ -683,6 +683,13 @@ def gap(
     _render_gap(result.to_dict(), show_all)
     if report_dir is not None:
         _write_report(report_dir, pair[0], gap=result)
+
+
+def _percent(change: float | None) -> str:
+    """+12 %, 0 % (never "-0 %": rounded first), or "n/a" where the baseline lacks the line."""
+    if change is None or not math.isfinite(change):
+        return "n/a"
+    return f"{round(change) + 0:+d} %" if round(change) else "0 %"
 
 
 def _um(x: float) -> str:
@@ -869,7 +876,12 @@ def convert(
     metavar="ADDRESS",
     help="Run on an existing Dask scheduler, e.g. tcp://10.0.0.5:8786.",
 )
-@click.option("--engine", default="embedded", show_default=True)
+@click.option(
+    "--engine",
+    default="embedded",
+    show_default=True,
+    help="Search backend for every run (`orbitsr engines` lists them).",
+)
 @click.option(
     "--json",
     "json_path",
