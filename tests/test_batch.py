@@ -104,6 +104,7 @@ def test_trends_and_window_reading(runs):
     trends = result.trends()
     assert set(trends["run"]) == set(paths)
     assert {"component", "amplitude_m", "phase_rad", "start_s", "rpm"} <= set(trends.columns)
+    assert ",22.1," in trends.to_csv(index=False)  # not 22.099999999999998
     window = open_run(paths[0], window=(6000, 12000))
     assert window.n_samples == 6000
     full = open_run(paths[0])

@@ -164,7 +164,8 @@ def run_task(task: Task) -> dict[str, Any]:
         {
             "test_case": run.test_case,
             "non_torque_load_kN": run.non_torque_load_kN,
-            "rpm": kin.carrier_rpm,
+            # 12 significant digits: 22.1 rpm through rad/s and back is 22.099999999999998
+            "rpm": float(f"{kin.carrier_rpm:.12g}"),
             "torque_Nm": float(np.nanmean(run["/loads/torque"]))
             if "/loads/torque" in run
             else None,
