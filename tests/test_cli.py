@@ -227,3 +227,13 @@ def test_percent_changes_never_read_minus_zero():
         "n/a",
         "n/a",
     ]
+
+
+def test_json_into_a_new_folder_creates_it(tmp_path):
+    """The documented choice (docs/errors.md): the folder is made, as --report DIR does."""
+    out = tmp_path / "new" / "deeper" / "i.json"
+    result = CliRunner().invoke(
+        main, ["inspect", str(DATASETS / "grc-rated.h5"), "--json", str(out)]
+    )
+    assert result.exit_code == 0, result.output
+    assert json.loads(out.read_text())["schema"] == "orbitsr.inspect/1"
