@@ -160,6 +160,19 @@ def test_unknown_units_and_paths_in_the_map(tmp_path, original):
         convert(path, m)
 
 
+def test_time_units_are_read_or_refused_never_guessed(tmp_path, original):
+    cols = columns(original)
+    cols["Time_ms"] = cols.pop("Time_s") * 1e3
+    path = _csv(tmp_path, cols)
+    m = mapping("Time_ms")
+    m["run"]["time_units"] = "ms"
+    run, _ = convert(path, m)
+    assert run.sample_rate_hz == pytest.approx(original.sample_rate_hz)
+    m["run"]["time_units"] = "msec"
+    with pytest.raises(ConvertError, match="time_units = 'msec'"):
+        convert(path, m)
+
+
 def test_lengths_that_differ_are_refused(tmp_path, original):
     cols = columns(original)
     path = tmp_path / "x.mat"

@@ -185,9 +185,15 @@ def convert(
     notes: list[str] = []
     rate = run_attrs.get("sample_rate_hz")
     if "time" in run_attrs:
-        t = table.get(run_attrs["time"]) * {"s": 1.0, "ms": 1e-3}.get(
-            run_attrs.get("time_units", "s"), 1.0
-        )
+        factors = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "min": 60.0}
+        unit = run_attrs.get("time_units", "s")
+        if unit not in factors:
+            # never a silent factor of 1000 (units.py's rule)
+            raise ConvertError(
+                f"map: time_units = {unit!r} is not a time unit orbitsr knows: use one of "
+                f"{', '.join(factors)}." + did_you_mean(str(unit), factors)
+            )
+        t = table.get(run_attrs["time"]) * factors[unit]
         fs, _, tnotes = _time_grid(t, rate, resample_hz)
         notes += tnotes
         grid = t[0] + np.arange(math.floor((t[-1] - t[0]) * fs + 1e-6) + 1) / fs
