@@ -135,9 +135,15 @@ def run_task(task: Task) -> dict[str, Any]:
         "start_s": task.start / task.sample_rate_hz,
         "end_s": task.stop / task.sample_rate_hz,
     }
+    from threadpoolctl import threadpool_limits
+
     try:
-        run = open_run(task.path, window=None if task.whole else (task.start, task.stop))
-        found = discover(run, engine=task.engine, max_terms=task.max_terms)
+        # One BLAS thread wherever the task runs (here, a pool, a Dask worker): a
+        # threaded matrix product sums in another order, and the rows would differ
+        # between --workers 1 and a cluster in the last digits.
+        with threadpool_limits(1):
+            run = open_run(task.path, window=None if task.whole else (task.start, task.stop))
+            found = discover(run, engine=task.engine, max_terms=task.max_terms)
     except OrbitsrError as exc:
         row["error"] = str(exc)
         return row
