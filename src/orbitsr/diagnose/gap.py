@@ -5,11 +5,11 @@
    standard error that holds under coloured residuals, a z-score and a status;
    the load share per planet and row.
 2. *Which cause* (:mod:`~orbitsr.diagnose.causes`,
-   :mod:`~orbitsr.diagnose.search`): hypotheses of four kinds with few
-   physical parameters, fitted on the training pair(s), ranked by the
-   SE-weighted χ² of the held-out gap that remains plus a penalty per
-   parameter; causes the pairs cannot tell apart are reported together, with
-   the run that would separate them.
+   :mod:`~orbitsr.diagnose.search`, :mod:`~orbitsr.diagnose.rows`):
+   hypotheses of four kinds with few physical parameters, fitted on the
+   training pair(s), ranked by the SE-weighted χ² of the held-out gap that
+   remains plus a penalty per parameter; causes the pairs cannot tell apart
+   are reported together, with the run that would separate them.
 3. *How far*: the recommended causes applied; the absolute held-out orbit gap
    before and after (m), the noise floor, and the shrink 1 − after/before.
    The naive phasor-difference baseline is reported beside it.
@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from orbitsr.diagnose.causes import Cause, Context, candidate_causes
+from orbitsr.diagnose.causes import Context, candidate_causes
 from orbitsr.diagnose.decompose import (
     Pair,
     check_pair,
@@ -33,7 +33,8 @@ from orbitsr.diagnose.decompose import (
     split_in_time,
     terms_for,
 )
-from orbitsr.diagnose.search import ModelFit, Ranking, Search, rank
+from orbitsr.diagnose.rows import cause_rows, held_gap, orbit_gap, rms
+from orbitsr.diagnose.search import Ranking, Search, rank
 from orbitsr.diagnose.where import load_rows, present, where_rows
 from orbitsr.discover import discover, orbit_data
 from orbitsr.exceptions import GapError
@@ -46,7 +47,6 @@ from orbitsr.search.linear import fit as fit_terms
 __all__ = ["GAP_SCHEMA", "GapResult", "gap"]
 
 GAP_SCHEMA = "orbitsr.gap/2"
-INDISTINGUISHABLE = 10.0  # score units
 EXCESS_RATIO = 2.0
 
 
@@ -101,15 +101,6 @@ class GapResult:
 # -- the orbit gap in metres ------------------------------------------------
 
 
-def orbit_gap(diff: np.ndarray) -> float:
-    """RMS distance between two orbits' deterministic parts: √Σ|ΔF|² + |ΔB|², m."""
-    return float(math.sqrt(np.sum(np.abs(diff) ** 2)))
-
-
-def _rms(values: list[float]) -> float:
-    return float(math.sqrt(sum(v * v for v in values) / len(values))) if values else 0.0
-
-
 def _floor(pair: Pair) -> float:
     """Expected orbit gap of a perfect model: the phasors' own estimation error, m."""
     return float(math.sqrt(np.sum(2.0 * pair.difference_var)))
@@ -158,179 +149,14 @@ def _context(train: list[Pair], alpha: float) -> Context:
     )
 
 
-# -- describing a cause -----------------------------------------------------
-
-
-def _unit(name: str) -> str:
-    for suffix, unit in (
-        ("_m_per_Nm", "m/(N·m)"),
-        ("_m_per_kN", "m/kN"),
-        ("_rad", "rad"),
-        ("_s", "s"),
-        ("_m", "m"),
-    ):
-        if name.endswith(suffix):
-            return unit
-    return "1"
-
-
-def _parameters(fit: ModelFit, cause: Cause, train: list[Pair], alpha: float) -> dict[str, Any]:
-    raw = fit.parameters(cause)
-    out: dict[str, Any] = {}
-    names = list(raw)
-    done: set[str] = set()
-    for name in names:
-        if name in done:
-            continue
-        if name.endswith("_re") and name[:-3] + "_im" in raw:
-            stem = name[:-3]
-            (re, sre), (im, sim) = raw[name], raw[stem + "_im"]
-            amp = math.hypot(re, im)
-            se = math.hypot(re * sre, im * sim) / amp if amp > 0 else math.hypot(sre, sim)
-            out[stem] = {"value": amp, "se": se, "units": _unit(stem)}
-            out[stem.removesuffix("_m") + "_phase_rad"] = {
-                "value": math.atan2(im, re),
-                "se": se / amp if amp > 0 else None,
-                "units": "rad",
-            }
-            done |= {name, stem + "_im"}
-            continue
-        value, se = raw[name]
-        out[name] = {"value": value, "se": None if math.isnan(se) else se, "units": _unit(name)}
-    if "gain_minus_1" in out:
-        g = out.pop("gain_minus_1")
-        out["gain"] = {"value": 1.0 + g["value"], "se": g["se"], "units": "1"}
-    if cause.effect == "carrier_runout" and cause.kind == "parameter_error" and "gain" in out:
-        # the model's ε_C from its backward 1p (Eqs. 1-2: radius ε_C cos α), recalibrated
-        k = next(i for i, t in enumerate(train[0].terms) if t.parts == (("carrier", 1),))
-        sim = abs(train[0].simulated.phasor[k, 1]) / math.cos(alpha)
-        g = out["gain"]
-        out["epsilon_C_corrected_m"] = {
-            "value": g["value"] * sim,
-            "se": (g["se"] or 0.0) * sim,
-            "units": "m",
-        }
-    if "shaft_angle_rad" in out:
-        out["shaft_angle_deg"] = {
-            "value": math.degrees(out["shaft_angle_rad"]["value"]),
-            "se": None,
-            "units": "deg",
-        }
-    return out
-
-
-def _separating_run(a: Cause, b: Cause) -> str:
-    scalings = {a.scaling, b.scaling}
-    if "non_torque_load" in scalings or "loads" in scalings:
-        return f"a run at another non-torque load separates {a.effect} from {b.effect}"
-    if "torque" in scalings:
-        return f"a run at another torque separates {a.effect} from {b.effect}"
-    if {a.variant, b.variant} & {"start time"}:
-        return f"a run at another speed separates {a.effect} from {b.effect}"
-    if "simulation" in scalings:
-        return (
-            f"a run at an operating point where the model's own lines change separates "
-            f"{a.effect} from {b.effect}"
-        )
-    return f"a run at another operating point may separate {a.effect} from {b.effect}"
-
-
-def _held_gap(fit: ModelFit, held: list[Pair]) -> float:
-    return _rms([orbit_gap(p.measured.phasor - fit.corrected[p.label]) for p in held])
-
-
-def _causes(
-    search: Search, ranking: Ranking, train: list[Pair], held: list[Pair], alpha: float
-) -> list[dict[str, Any]]:
-    owners: dict[str, tuple[Cause, ModelFit]] = {}
-    for fit in ranking.best_for.values():
-        for c in fit.causes:
-            if ranking.best_for.get(c.key) is fit:
-                owners[c.key] = (c, fit)
-    # one entry per effect and kind: its best variant
-    best: dict[tuple[str, str], tuple[Cause, ModelFit]] = {}
-    for c, fit in owners.values():
-        k = (c.effect, c.kind)
-        if k not in best or (bool(fit.flags), fit.score) < (
-            bool(best[k][1].flags),
-            best[k][1].score,
-        ):
-            best[k] = (c, fit)
-    rec = ranking.recommended
-    base_score = ranking.empty.score
-
-    def evidence(c: Cause, fit: ModelFit) -> float:
-        """How much worse its best model scores without it: the cause's own share."""
-        return search.evaluate(tuple(d for d in fit.causes if d is not c)).score - fit.score
-
-    def shrinks_model(c: Cause, fit: ModelFit) -> bool:
-        """A shaft-fixed correction that makes the model's own present lines smaller."""
-        if c.kind != "missing_effect" or not c.free_phasor or c.scaling != "constant":
-            return False
-        contrib = search._contribution(fit, c)
-        change, present_lines = 0.0, False
-        for p in train:
-            s, add = p.simulated.phasor, contrib.get(p.label)
-            if add is None:
-                continue
-            cells = np.abs(add) > 0
-            present_lines |= bool((cells & search.ctx.simulated_present).any())
-            change += float(np.sum(np.abs(s + add)[cells] ** 2 - np.abs(s)[cells] ** 2))
-        return present_lines and change < 0
-
-    entries: list[tuple[dict[str, Any], Cause]] = []
-    for c, fit in best.values():
-        mis_sized = shrinks_model(c, fit)
-        entries.append(
-            (
-                {
-                    "effect": c.effect,
-                    "kind": "parameter_error" if mis_sized else c.kind,
-                    "variant": c.variant
-                    + (" (shrinks the model's own line)" if mis_sized else ""),
-                    "description": c.description,
-                    "scaling": c.scaling,
-                    "score": fit.score,
-                    "evidence": evidence(c, fit),
-                    "improvement": base_score - fit.score,
-                    "in_model": [d.effect for d in fit.causes if d is not c],
-                    "parameters": _parameters(fit, c, train, alpha),
-                    "components": c.components,
-                    "heldout_after_m": _held_gap(fit, held),
-                    "physical": not fit.flags,
-                    "flags": fit.flags,
-                    "recommended": c in rec.causes,
-                },
-                c,
-            )
-        )
-    # best model's score first; a cause whose own share is nil rides on another's model
-    entries.sort(key=lambda e: (not e[0]["physical"], e[0]["evidence"] <= 0, e[0]["score"]))
-    for r, c in entries:
-        twins = [
-            (o, oc)
-            for o, oc in entries
-            if o is not r
-            and o["kind"] == r["kind"] == "missing_effect"
-            and o["physical"]
-            and r["physical"]
-            and abs(o["score"] - r["score"]) < INDISTINGUISHABLE
-            and min(o["evidence"], r["evidence"]) > 0
-            and set(o["components"]) & set(r["components"])
-        ]
-        r["indistinguishable_from"] = [o["effect"] for o, _ in twins]
-        r["separated_by"] = [_separating_run(c, oc) for _, oc in twins]
-    return [r for r, _ in entries]
-
-
 # -- the naive baseline ------------------------------------------------------
 
 
 def naive_baseline(train: list[Pair], held: list[Pair]) -> dict[str, Any]:
     """Subtract the phasors, add the training difference to the held-out simulation."""
     diff = np.mean([p.difference * np.conj(p.rotation) for p in train], axis=0)
-    after = _rms([orbit_gap(p.difference - diff * p.rotation) for p in held])
-    before = _rms([orbit_gap(p.difference) for p in held])
+    after = rms([orbit_gap(p.difference - diff * p.rotation) for p in held])
+    before = rms([orbit_gap(p.difference) for p in held])
     k = int(np.argmax(np.sum(np.abs(diff) ** 2, axis=1)))
     return {
         "description": "held-out simulation + the training pair's measured − simulated phasors",
@@ -483,15 +309,13 @@ def gap(
     search = Search(train_pairs, held_pairs, ctx)
     ranking = rank(search, missing, nuisance)
     rec = ranking.recommended
-    causes = _causes(search, ranking, train_pairs, held_pairs, alpha)
-    held_before = _rms([orbit_gap(p.difference) for p in held_pairs])
-    held_after = _held_gap(rec, held_pairs)
-    train_after = _rms(
-        [orbit_gap(p.measured.phasor - rec.corrected[p.label]) for p in train_pairs]
-    )
+    causes = cause_rows(search, ranking, train_pairs, held_pairs, alpha)
+    held_before = rms([orbit_gap(p.difference) for p in held_pairs])
+    held_after = held_gap(rec, held_pairs)
+    train_after = rms([orbit_gap(p.measured.phasor - rec.corrected[p.label]) for p in train_pairs])
     rel_before = sum(_relative(p, p.difference) for p in held_pairs)
     rel_after = sum(_relative(p, p.measured.phasor - rec.corrected[p.label]) for p in held_pairs)
-    floor = _rms([_floor(p) for p in held_pairs])
+    floor = rms([_floor(p) for p in held_pairs])
     if held_after > held_before:
         notes.append(
             "the recommended causes do not carry over: the held-out gap grows "
@@ -523,7 +347,7 @@ def gap(
         causes=causes,
         recommended=[c.effect for c in order],
         gap={
-            "train_before_m": _rms([orbit_gap(p.difference) for p in train_pairs]),
+            "train_before_m": rms([orbit_gap(p.difference) for p in train_pairs]),
             "train_after_m": train_after,
             "heldout_before_m": held_before,
             "heldout_after_m": held_after,
@@ -532,7 +356,7 @@ def gap(
             "heldout_shrink_above_floor": _shrink(held_before - floor, held_after - floor)
             if held_before > floor
             else 0.0,
-            "broadband_noise_m": _rms(
+            "broadband_noise_m": rms(
                 [math.hypot(p.measured.noise_m, p.simulated.noise_m) for p in held_pairs]
             ),
             "model_error_m": math.sqrt(search.tau2[0]),
