@@ -54,14 +54,14 @@ class Context:
     any training pair has the line clearly present; ``excess``: lines the
     simulation has well above the measurement (no missing effect acts there);
     ``spurious``: lines the simulation has and the measurement lacks;
-    ``moment_ok``: lines where the main-shaft moment is clearly present.
+    ``torque_ref_kNm``: the first training pair's torque (torque-scaled causes);
+    ``load_keys``: load-share quantities every training pair holds.
     """
 
     measured_present: np.ndarray
     simulated_present: np.ndarray
     excess: np.ndarray
     spurious: np.ndarray
-    alpha: float
     torque_ref_kNm: float | None
     load_keys: list[str]
 

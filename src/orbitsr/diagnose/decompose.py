@@ -97,9 +97,9 @@ def _bending(run: Run, kin: Kinematics) -> np.ndarray | None:
     return m
 
 
-def operating_point(run: Run) -> OperatingPoint:
+def operating_point(run: Run, kin: Kinematics | None = None) -> OperatingPoint:
     """The run's operating point from its speed, ``/loads`` and root attributes."""
-    kin = Kinematics.from_run(run)
+    kin = Kinematics.from_run(run) if kin is None else kin
     torque = None
     if "/loads/torque" in run and np.isfinite(run["/loads/torque"]).any():
         torque = float(np.nanmean(run["/loads/torque"])) / 1e3
@@ -291,7 +291,7 @@ def decompose(run: Run, terms: list[Term]) -> Decomposition:
             moment, moment_var, _ = _fit(data, terms)
     return Decomposition(
         name=run.name,
-        op=operating_point(run),
+        op=operating_point(run, kin),
         phasor=ph,
         var=var,
         moment=moment,

@@ -39,9 +39,10 @@ from orbitsr.diagnose.where import load_rows, present, where_rows
 from orbitsr.discover import discover, orbit_data
 from orbitsr.exceptions import GapError
 from orbitsr.io.jsonout import dump_json
+from orbitsr.kinematics import Kinematics
 from orbitsr.library.custom import fixed_frequency_term
 from orbitsr.run import Run
-from orbitsr.search.linear import Data, hac_covariance
+from orbitsr.search.linear import Data, design, hac_covariance
 from orbitsr.search.linear import fit as fit_terms
 
 __all__ = ["GAP_SCHEMA", "GapResult", "gap"]
@@ -121,7 +122,7 @@ def _shrink(before: float, after: float) -> float:
 # -- context from the training pairs ----------------------------------------
 
 
-def _context(train: list[Pair], alpha: float) -> Context:
+def _context(train: list[Pair]) -> Context:
     first = train[0]
     mp = np.zeros(first.difference.shape, bool)
     sp = np.zeros_like(mp)
@@ -143,7 +144,6 @@ def _context(train: list[Pair], alpha: float) -> Context:
         simulated_present=sp,
         excess=excess,
         spurious=sp & ~mp,
-        alpha=alpha,
         torque_ref_kNm=torque if torque else None,
         load_keys=keys,
     )
@@ -185,9 +185,6 @@ def _open_search(measured: Run, pair: Pair) -> list[dict[str, Any]]:
     simulated time series instead would turn any difference in the two runs'
     speed records into false lines).
     """
-    from orbitsr.kinematics import Kinematics
-    from orbitsr.search.linear import design
-
     kin = Kinematics.from_run(measured)
     phi = design(pair.terms, kin.carrier_angle, measured.time)
     coef = np.concatenate([[0.0], pair.measured.phasor.ravel()])
@@ -304,7 +301,7 @@ def gap(
     train_pairs = [p for p in pairs if p.role == "train"]
     held_pairs = [p for p in pairs if p.role == "heldout"]
     alpha = measured.gearbox.pressure_angle_rad
-    ctx = _context(train_pairs, alpha)
+    ctx = _context(train_pairs)
     missing, nuisance = candidate_causes(pairs, ctx)
     search = Search(train_pairs, held_pairs, ctx)
     ranking = rank(search, missing, nuisance)

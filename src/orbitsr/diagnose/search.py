@@ -45,17 +45,11 @@ class ModelFit:
     x: np.ndarray
     chi2_train: float
     chi2_held: float
-    n_train: int
-    n_held: int
     n_params: int
     corrected: dict[str, np.ndarray]  # pair label -> corrected simulated phasors (K, 2)
     corrected_load: dict[str, dict[str, complex]]
     score: float = math.inf
     flags: list[str] = field(default_factory=list)
-
-    @property
-    def keys(self) -> frozenset[str]:
-        return frozenset(c.key for c in self.causes)
 
     def linear(self, cause: Cause) -> slice:
         """Where ``cause``'s linear parameters sit in ``theta`` (causes in model order)."""
@@ -141,7 +135,6 @@ class Search:
                 k for k in self.load_keys[p.label] if math.isfinite(_load_var(p, k))
             ]
         self.n_train = sum(2 * (p.difference.size + len(self.load_keys[p.label])) for p in train)
-        self.n_held = sum(2 * (p.difference.size + len(self.load_keys[p.label])) for p in held)
         self.set_model_error(0.0, 0.0)
 
     def set_model_error(
@@ -285,8 +278,6 @@ class Search:
             x=x,
             chi2_train=chi2,
             chi2_held=chi2_held,
-            n_train=self.n_train,
-            n_held=self.n_held,
             n_params=k,
             corrected=corrected,
             corrected_load=corrected_load,
@@ -401,13 +392,11 @@ class Search:
 class Ranking:
     """What the search found.
 
-    ``empty``: no cause; ``base``: the best model of model-error causes
-    alone; ``best_for``: for every cause, the best model that contains it;
-    ``recommended``: the best model overall.
+    ``empty``: no cause; ``best_for``: for every cause, the best model that
+    contains it; ``recommended``: the best model overall.
     """
 
     empty: ModelFit
-    base: ModelFit
     best_for: dict[str, ModelFit]
     recommended: ModelFit
 
@@ -457,4 +446,4 @@ def rank(search: Search, missing: list[Cause], nuisance: list[Cause]) -> Ranking
             have = best_for.get(c.key)
             if have is None or (bool(have.flags), have.score) > (bool(fit.flags), fit.score):
                 best_for[c.key] = fit
-    return Ranking(empty=empty, base=base, best_for=best_for, recommended=recommended)
+    return Ranking(empty=empty, best_for=best_for, recommended=recommended)
