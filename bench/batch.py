@@ -24,7 +24,7 @@ import h5py
 import numpy as np
 
 from orbitsr.batch import batch
-from orbitsr.discover import discover
+from orbitsr.discovery import discover
 from orbitsr.io import open_run, write_run
 from orbitsr.sim import load_case, simulate
 

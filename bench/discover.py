@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from orbitsr import Kinematics, open_run
-from orbitsr.discover import discover
+from orbitsr.discovery import discover
 from orbitsr.io import write_run
 from orbitsr.library import KinematicLibrary
 from orbitsr.search.linear import design

@@ -20,7 +20,7 @@ import time
 import numpy as np
 from _docs import update_section
 
-from orbitsr.discover import discover
+from orbitsr.discovery import discover
 from orbitsr.search import ENGINES, EmbeddedSearch, OperonSearch, engines
 from orbitsr.sim import load_case, simulate
 

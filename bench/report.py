@@ -14,7 +14,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from orbitsr.discover import discover
+from orbitsr.discovery import discover
 from orbitsr.loadshare import load_share
 from orbitsr.report import write_report
 from orbitsr.sim import load_case, simulate

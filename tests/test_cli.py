@@ -217,7 +217,7 @@ def test_absurd_option_values_are_refused_plainly(args, tmp_path, monkeypatch):
 
 
 def test_percent_changes_never_read_minus_zero():
-    from orbitsr.cli import _percent
+    from orbitsr.cli.app import _percent
 
     assert [_percent(x) for x in (-0.3, 0.4, 12.6, -27.2, float("nan"), None)] == [
         "0 %",

@@ -16,7 +16,7 @@ from click.testing import CliRunner
 
 from orbitsr import Kinematics, Run
 from orbitsr.cli import main
-from orbitsr.discover import DiscoverError, discover
+from orbitsr.discovery import DiscoverError, discover
 from orbitsr.io import write_run
 from orbitsr.sim import load_case, simulate
 from tests.conftest import GRC, RPM

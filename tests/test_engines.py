@@ -15,7 +15,7 @@ import sympy as sp
 from click.testing import CliRunner
 
 from orbitsr.cli import main
-from orbitsr.discover import discover
+from orbitsr.discovery import discover
 from orbitsr.exceptions import OrbitsrError
 from orbitsr.io import write_run
 from orbitsr.search import ENGINES, engines, get_engine

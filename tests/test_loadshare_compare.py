@@ -10,7 +10,7 @@ import pytest
 from click.testing import CliRunner
 
 from orbitsr.cli import main
-from orbitsr.compare import CompareError, compare
+from orbitsr.comparison import CompareError, compare
 from orbitsr.io import write_run
 from orbitsr.loadshare import LoadShareError, load_share, row_names
 from orbitsr.run import Gearbox

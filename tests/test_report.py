@@ -10,8 +10,8 @@ import pytest
 from click.testing import CliRunner
 
 from orbitsr.cli import main
-from orbitsr.compare import compare
-from orbitsr.discover import discover
+from orbitsr.comparison import compare
+from orbitsr.discovery import discover
 from orbitsr.io import write_run
 from orbitsr.loadshare import load_share
 from orbitsr.report import SECTIONS, write_report

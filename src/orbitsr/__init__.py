@@ -8,24 +8,44 @@ The notebook API::
     kin.table()
     result = orbitsr.discover(run)
     result.equations_
+
+The names below are imported on first use, so ``import orbitsr`` (and every
+``orbitsr --help``) stays fast: sympy, scipy and pandas load only when a
+discovery needs them.
 """
 
-import logging
+from __future__ import annotations
 
-from orbitsr.compare import compare
-from orbitsr.describe import describe
-from orbitsr.discover import Discovery, discover
-from orbitsr.exceptions import GearboxError, KinematicsError, OrbitsrError, RunFileError
-from orbitsr.io import open_run, write_run
-from orbitsr.kinematics import Kinematics
-from orbitsr.loadshare import load_share
-from orbitsr.run import Gearbox, Run
+import importlib
+import logging
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
 
 # A silent library: without this, Python's last-resort handler prints warnings
 # (e.g. a dynamic step that needed many Newton iterations) to stderr.
 logging.getLogger(__name__).addHandler(logging.NullHandler())
+
+# public name -> the module that defines it.  No module shares a public name,
+# so importing a submodule never replaces the function of the same name.
+_LAZY = {
+    "Discovery": "orbitsr.discovery",
+    "discover": "orbitsr.discovery",
+    "compare": "orbitsr.comparison",
+    "describe": "orbitsr.description",
+    "gap": "orbitsr.diagnose",
+    "laws": "orbitsr.law",
+    "load_share": "orbitsr.loadshare",
+    "open_run": "orbitsr.io",
+    "write_run": "orbitsr.io",
+    "Kinematics": "orbitsr.kinematics",
+    "Gearbox": "orbitsr.run",
+    "Run": "orbitsr.run",
+    "GearboxError": "orbitsr.exceptions",
+    "KinematicsError": "orbitsr.exceptions",
+    "OrbitsrError": "orbitsr.exceptions",
+    "RunFileError": "orbitsr.exceptions",
+}
 
 __all__ = [
     "Discovery",
@@ -40,7 +60,35 @@ __all__ = [
     "compare",
     "describe",
     "discover",
+    "gap",
+    "laws",
     "load_share",
     "open_run",
     "write_run",
 ]
+
+if TYPE_CHECKING:
+    from orbitsr.comparison import compare
+    from orbitsr.description import describe
+    from orbitsr.diagnose import gap
+    from orbitsr.discovery import Discovery, discover
+    from orbitsr.exceptions import GearboxError, KinematicsError, OrbitsrError, RunFileError
+    from orbitsr.io import open_run, write_run
+    from orbitsr.kinematics import Kinematics
+    from orbitsr.law import laws
+    from orbitsr.loadshare import load_share
+    from orbitsr.run import Gearbox, Run
+
+
+def __getattr__(name: str) -> Any:
+    try:
+        module = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'orbitsr' has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

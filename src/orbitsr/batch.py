@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from orbitsr.discover import discover
+from orbitsr.discovery import discover
 from orbitsr.exceptions import OrbitsrError
 from orbitsr.io import open_run, run_length
 from orbitsr.io.jsonout import dump_json

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from orbitsr.discover import orbit_data
+from orbitsr.discovery import orbit_data
 from orbitsr.exceptions import GapError
 from orbitsr.kinematics import Kinematics
 from orbitsr.library.base import Term

@@ -36,7 +36,7 @@ from orbitsr.diagnose.decompose import (
 from orbitsr.diagnose.rows import cause_rows, held_gap, orbit_gap, rms
 from orbitsr.diagnose.search import Ranking, Search, rank
 from orbitsr.diagnose.where import load_rows, present, where_rows
-from orbitsr.discover import discover, orbit_data
+from orbitsr.discovery import discover, orbit_data
 from orbitsr.exceptions import GapError
 from orbitsr.io.jsonout import dump_json
 from orbitsr.kinematics import Kinematics

@@ -20,8 +20,8 @@ from jinja2 import Environment, PackageLoader, StrictUndefined, select_autoescap
 from markupsafe import Markup
 
 from orbitsr import __version__
-from orbitsr.compare import Comparison
-from orbitsr.discover import Discovery
+from orbitsr.comparison import Comparison
+from orbitsr.discovery import Discovery
 from orbitsr.io import write_text_atomic
 from orbitsr.loadshare import LoadShare
 from orbitsr.report.sections import SECTIONS, ReportInputs, Section, section

@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from orbitsr.compare import Comparison
-from orbitsr.discover import Discovery
+from orbitsr.comparison import Comparison
+from orbitsr.discovery import Discovery
 from orbitsr.kinematics import Kinematics
 from orbitsr.loadshare import LoadShare
 from orbitsr.pareto import complexity, sympy_channels

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from orbitsr.discover import Discovery, discover, orbit_data
+from orbitsr.discovery import Discovery, discover, orbit_data
 from orbitsr.exceptions import CompareError
 from orbitsr.io import write_text_atomic
 from orbitsr.io.jsonout import dump_json

@@ -1,0 +1,7 @@
+"""``python -m orbitsr.cli``."""
+
+import sys
+
+from orbitsr.cli import main
+
+sys.exit(main())

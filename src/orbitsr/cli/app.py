@@ -1,0 +1,211 @@
+"""The ``orbitsr`` group and what every command shares: errors, guards, options, rendering.
+
+Every command is a thin layer over the Python API; any
+:class:`~orbitsr.exceptions.OrbitsrError` becomes one ``Error: ...`` line on
+stderr and exit code 2 (``--debug`` shows the traceback instead).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import signal
+import sys
+import threading
+import traceback
+from pathlib import Path
+from typing import Any
+
+import click
+from rich.console import Console
+
+from orbitsr import __version__
+from orbitsr.exceptions import OrbitsrError
+from orbitsr.io.jsonout import dump_json
+
+__all__ = ["EXIT_ERROR", "EXIT_INTERRUPTED", "EXIT_PARTIAL", "main"]
+
+EXIT_ERROR = 2
+EXIT_PARTIAL = 1  # batch: some runs failed, the others were written
+EXIT_INTERRUPTED = 130
+
+
+def _interrupted(signum: int, frame: Any) -> None:
+    """SIGTERM or Ctrl-C: remove half-written outputs, say so, exit 130.
+
+    Exiting from the handler (not by raising) because a KeyboardInterrupt raised
+    inside HDF5's C callbacks is swallowed and the write would go on.
+    """
+    from orbitsr.io.atomic import remove_partial_files
+
+    remove_partial_files()
+    sys.stderr.write("Interrupted\n")
+    sys.stderr.flush()
+    os._exit(EXIT_INTERRUPTED)
+
+
+REPORT_OPTION = click.option(
+    "--report",
+    "report_dir",
+    is_flag=False,
+    flag_value="",
+    default=None,
+    metavar="[DIR]",
+    help="Also write an HTML report to DIR/index.html (default DIR: reports/<run name>).",
+)
+
+
+# Parameters that name files a command reads, and files it writes.
+INPUT_PARAMS = (
+    "run",
+    "runs",
+    "baseline",
+    "measured",
+    "simulated",
+    "heldout",
+    "train_extra",
+    "source",
+    "against",
+    "map_path",
+    "case_file",
+)
+OUTPUT_PARAMS = ("json_path", "csv_path", "output")
+
+
+def _paths(value: Any) -> list[Path]:
+    if value is None:
+        return []
+    if isinstance(value, (tuple, list)):
+        return [p for v in value for p in _paths(v)]
+    return [Path(value)] if isinstance(value, (str, Path)) else []
+
+
+def _same(a: Path, b: Path) -> bool:
+    try:
+        if a.exists() and b.exists():
+            return os.path.samefile(a, b)
+    except OSError:
+        pass
+    return a.resolve() == b.resolve()
+
+
+class Positive(click.FloatRange):
+    """A finite number > 0 (click's FloatRange lets nan and inf through)."""
+
+    def __init__(self) -> None:
+        super().__init__(min=0, min_open=True)
+
+    def convert(self, value: Any, param: Any, ctx: Any) -> Any:
+        number = super().convert(value, param, ctx)
+        if not math.isfinite(number):
+            self.fail(f"{value!r} is not a finite number: give a number > 0", param, ctx)
+        return number
+
+
+class _Guarded(click.Command):
+    """Refuses, before anything runs, an output that would overwrite one of the inputs."""
+
+    def invoke(self, ctx: click.Context) -> Any:
+        inputs = [p for name in INPUT_PARAMS for p in _paths(ctx.params.get(name))]
+        outputs = [p for name in OUTPUT_PARAMS for p in _paths(ctx.params.get(name))]
+        if self.name == "synth":
+            from orbitsr.sim.synth import truth_path
+
+            outputs += [truth_path(p) for p in outputs]
+        for out in outputs:
+            for src in inputs:
+                if _same(out, src):
+                    raise click.UsageError(
+                        f"{out} is also an input of this command ({src}): refusing to overwrite "
+                        "it, even with --force. Write the output to another file"
+                    )
+        return super().invoke(ctx)
+
+
+class _Group(click.Group):
+    """Turns library errors into ``Error: ...`` and exit code 2."""
+
+    command_class = _Guarded
+
+    def invoke(self, ctx: click.Context) -> Any:
+        main_thread = threading.current_thread() is threading.main_thread()
+        signals = (signal.SIGTERM, signal.SIGINT) if main_thread else ()
+        previous = {sig: signal.signal(sig, _interrupted) for sig in signals}
+        try:
+            return super().invoke(ctx)
+        except (click.exceptions.Exit, click.exceptions.Abort, click.ClickException):
+            raise
+        except KeyboardInterrupt:
+            click.echo("Interrupted", err=True)
+            ctx.exit(EXIT_INTERRUPTED)
+        except OrbitsrError as exc:
+            self._fail(ctx, str(exc))
+        except MemoryError:
+            self._fail(ctx, "out of memory: read long runs in windows (orbitsr batch --window S)")
+        except Exception as exc:
+            self._fail(
+                ctx,
+                f"unexpected {type(exc).__name__}: {exc}. This is a bug in orbitsr or an input "
+                "it does not recognise as invalid; run with --debug for the traceback and "
+                "please report it",
+            )
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+
+    @staticmethod
+    def _fail(ctx: click.Context, message: str) -> None:
+        if ctx.find_root().params.get("debug"):
+            traceback.print_exc()
+        click.echo(f"Error: {' '.join(message.split())}", err=True)
+        ctx.exit(EXIT_ERROR)
+
+
+def _console() -> Console:
+    return Console(highlight=False, soft_wrap=True)
+
+
+def _write_json(path: Path, payload: dict[str, Any]) -> None:
+    dump_json(payload, path)
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, "-V", "--version", prog_name="orbitsr")
+@click.option("--debug", is_flag=True, help="Show full tracebacks and debug logging.")
+def main(debug: bool) -> None:
+    """Rediscover the equations of a floating sun gear's orbit from measurements.
+
+    orbitsr reads run files (HDF5, see docs/run-format.md): the sun gear's Y/Z
+    displacement, the main-shaft speed, loads and planet-bearing gauges of one
+    planetary stage. Start with
+
+        orbitsr discover datasets/grc-rated.h5
+
+    to find the equation of the sun's orbit and compare it with the paper's
+    Eqs. 4-5, or `orbitsr inspect` to see what a run holds and at which
+    frequencies each kinematic source should appear. `orbitsr synth` writes
+    simulated runs with a known answer.
+    """
+    if debug:
+        logging.basicConfig(level=logging.DEBUG, format="%(name)s: %(message)s")
+
+
+def _write_report(report_dir: str, run: Any, **parts: Any) -> None:
+    from orbitsr.report import write_report
+
+    folder = Path(report_dir) if report_dir else Path("reports") / Path(run.name).stem
+    with Console(stderr=True).status("writing the report", spinner="dots"):
+        path = write_report(folder, run, command=" ".join(["orbitsr", *sys.argv[1:]]), **parts)
+    _console().print(f"report: [bold]{path}[/bold]")
+
+
+def _percent(change: float | None) -> str:
+    """+12 %, 0 % (never "-0 %": rounded first), or "n/a" where the baseline lacks the line."""
+    if change is None or not math.isfinite(change):
+        return "n/a"
+    return f"{round(change) + 0:+d} %" if round(change) else "0 %"
+
+
+def _um(x: float) -> str:
+    return f"{x * 1e6:.3f}"

@@ -1,0 +1,154 @@
+"""`orbitsr batch`: many runs (and windows of long runs), tabulated as trends."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+from rich.console import Console
+from rich.markup import escape
+from rich.table import Table
+
+from orbitsr.cli.app import (
+    EXIT_PARTIAL,
+    REPORT_OPTION,
+    Positive,
+    _console,
+    _write_report,
+    main,
+)
+from orbitsr.exceptions import OrbitsrError
+from orbitsr.io import open_run, run_length, write_text_atomic
+
+
+@main.command()
+@click.argument("runs", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option(
+    "--window",
+    "window_s",
+    type=Positive(),
+    help="Cut each run into windows of this many seconds.",
+)
+@click.option(
+    "--step",
+    "step_s",
+    type=Positive(),
+    help="Seconds between window starts (default: the window, no overlap).",
+)
+@click.option("--workers", type=click.IntRange(min=1), help="Local processes (default: cores).")
+@click.option(
+    "--scheduler",
+    metavar="ADDRESS",
+    help="Run on an existing Dask scheduler, e.g. tcp://10.0.0.5:8786.",
+)
+@click.option(
+    "--engine",
+    default="embedded",
+    show_default=True,
+    help="Search backend for every run (`orbitsr engines` lists them).",
+)
+@click.option(
+    "--json",
+    "json_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Write every row (schema orbitsr.batch/1).",
+)
+@click.option(
+    "--csv",
+    "csv_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Write the trend table (one row per window and component).",
+)
+@REPORT_OPTION
+def batch(
+    runs: tuple[Path, ...],
+    window_s: float | None,
+    step_s: float | None,
+    workers: int | None,
+    scheduler: str | None,
+    engine: str,
+    json_path: Path | None,
+    csv_path: Path | None,
+    report_dir: str | None,
+) -> None:
+    """Discover every run (and every window of a long run) and tabulate the trends.
+
+    Each source's amplitude and phase against time, load, speed and test case.
+    Local processes by default; --scheduler sends the same work to a Dask
+    distributed cluster (pip install 'orbitsr[distributed]'). A run that fails
+    does not stop the others: it is marked in the rows, the others are written,
+    one "Error:" line per failure goes to stderr and the exit code is 1 (2 if
+    every run failed, and then nothing is written). Long runs are read window
+    by window, so memory stays bounded.
+
+    \b
+    Examples:
+        orbitsr batch runs/*.h5 --csv trends.csv
+        orbitsr batch field-24h.h5 --window 600 --workers 2 --json field.json
+    """
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from orbitsr.batch import batch as run_batch
+    from orbitsr.search import get_engine
+
+    get_engine(engine)  # an unknown engine fails before any work or output
+    columns = (
+        TextColumn("discovering"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        TimeRemainingColumn(),
+    )
+    with Progress(*columns, console=Console(stderr=True), transient=True) as bar:
+        task = bar.add_task("batch", total=None)
+
+        def tick(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        result = run_batch(
+            [str(r) for r in runs],
+            window_s=window_s,
+            step_s=step_s,
+            workers=workers,
+            scheduler=scheduler,
+            engine=engine,
+            progress=tick,
+        )
+    good = [r for r in result.rows if not r.get("error")]
+    if not good:  # before any output is written: a failed command writes nothing
+        raise OrbitsrError(f"every run failed; the first: {result.rows[0]['error']}")
+    if json_path is not None:
+        result.to_json(json_path)
+    trends = result.trends()
+    if csv_path is not None:
+        write_text_atomic(csv_path, trends.to_csv(index=False))
+    con = _console()
+    table = Table(title="component amplitude by window (µm, larger whirl)", title_justify="left")
+    table.add_column("run / window")
+    comps = list(dict.fromkeys(trends["component"])) if len(trends) else []
+    for c in comps[:8]:
+        table.add_column(escape(c), justify="right")
+    for r in result.rows:
+        label = f"{Path(r['run']).name} #{r['window']} ({r['start_s']:g} s)"
+        if r.get("error"):
+            table.add_row(label, *["-"] * len(comps[:8]))
+            continue
+        cells = []
+        for c in comps[:8]:
+            got = r["components"].get(c)
+            amp = None if got is None else max(got["amplitude_m"], got["backward_amplitude_m"])
+            cells.append("" if amp is None else f"{amp * 1e6:.2f}")
+        table.add_row(label, *cells)
+    con.print(table)
+    con.print(f"{len(result.rows)} tasks in {result.seconds:.1f} s ({result.scheduler})")
+    if report_dir is not None:
+        first = good[0]
+        n, rate = run_length(first["run"])
+        window = (round(first["start_s"] * rate), min(n, round(first["end_s"] * rate)))
+        _write_report(report_dir, open_run(first["run"], window=window), batch=result)
+    if result.failures:
+        # partial failure: the others are written and tabulated; each failure on stderr
+        for r in result.failures:
+            message = " ".join(f"{r['run']} window {r['window']}: {r['error']}".split())
+            click.echo(f"Error: {message}", err=True)
+        sys.exit(EXIT_PARTIAL)

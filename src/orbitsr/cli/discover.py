@@ -1,0 +1,170 @@
+"""`orbitsr discover`: the equation of the sun's orbit, checked against Eqs. 4-5."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import click
+from rich.console import Console
+from rich.table import Table
+
+from orbitsr.cli.app import (
+    REPORT_OPTION,
+    Positive,
+    _console,
+    _write_report,
+    main,
+)
+from orbitsr.exceptions import OrbitsrError
+from orbitsr.io import open_run, run_length
+
+
+@main.command()
+@click.argument("run", type=click.Path(path_type=Path))
+@click.option(
+    "--engine",
+    default="embedded",
+    show_default=True,
+    help="Search backend; `orbitsr engines` lists them.",
+)
+@click.option(
+    "--json",
+    "json_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Also write the result (schema orbitsr.discover/1) to this file.",
+)
+@click.option(
+    "--max-terms",
+    type=click.IntRange(min=1),
+    default=10,
+    show_default=True,
+    help="Most terms (besides the constant) on the Pareto front.",
+)
+@click.option(
+    "--seed",
+    type=click.IntRange(min=0),
+    default=0,
+    show_default=True,
+    help="Seed of stochastic engines.",
+)
+@click.option(
+    "--budget",
+    type=Positive(),
+    help="Wall-time budget in seconds for engines that take one (pysr, operon).",
+)
+@click.option(
+    "--max-seconds",
+    type=Positive(),
+    default=4 * 3600.0,
+    show_default=True,
+    help="Refuse longer runs (discover them in windows with orbitsr batch).",
+)
+@REPORT_OPTION
+def discover(
+    run: Path,
+    engine: str,
+    json_path: Path | None,
+    max_terms: int,
+    seed: int,
+    budget: float | None,
+    max_seconds: float,
+    report_dir: str | None,
+) -> None:
+    """Find the equation of the sun's orbit in RUN and check it against the paper.
+
+    The sun's Y/Z displacement is modelled as a sum of whirl terms, one per
+    kinematic line (carrier 1p and its harmonics, sun 2p, planet runout, tooth
+    mesh and its sidebands), each with a forward and a backward whirl. The
+    engine decides which terms are present, lists the Pareto front
+    (complexity against loss, complexity counted as PySR counts nodes), and
+    reports lines no kinematic source explains as `unexplained`. The selected
+    model is then compared with Eqs. 4-5 (E_C, E_M, E_S and their phases).
+
+    \b
+    Examples:
+        orbitsr discover datasets/grc-rated.h5
+        orbitsr discover rated.h5 --json rated.discover.json --max-terms 6
+    """
+    from orbitsr.discovery import discover as run_discovery
+
+    n, rate = run_length(run)
+    if n / rate > max_seconds:
+        raise OrbitsrError(
+            f"{run} lasts {n / rate:g} s, more than --max-seconds {max_seconds:g}: discover it "
+            f"in windows with `orbitsr batch {run} --window 600`, or raise --max-seconds"
+        )
+    loaded = open_run(run)
+    with Console(stderr=True).status(f"discovering {run} with {engine}", spinner="dots"):
+        result = run_discovery(
+            loaded, engine=engine, max_terms=max_terms, seed=seed, time_budget_s=budget
+        )
+    doc = result.to_dict()
+    if json_path is not None:
+        result.to_json(json_path)
+    _render_discovery(doc)
+    if report_dir is not None:
+        _write_report(report_dir, loaded, discovery=result, seed=seed)
+
+
+def _render_discovery(doc: dict[str, Any]) -> None:
+    con = _console()
+    front = Table(title="Pareto front (complexity vs loss)", title_justify="left")
+    for col in ("complexity", "loss m²", "R²", "score", "terms"):
+        front.add_column(col, justify="left" if col == "terms" else "right")
+    best = doc["selection"]["pysr_best"]["complexity"]
+    paper = (doc["analytic"]["simplest_above_0_97"] or {}).get("complexity")
+    for e in doc["pareto"]:
+        marks = ("  [pysr best]" if e["complexity"] == best else "") + (
+            "  [paper: R² ≥ 0.97]" if e["complexity"] == paper else ""
+        )
+        front.add_row(
+            str(e["complexity"]),
+            f"{e['loss']:.3e}",
+            f"{e['r2']:.4f}",
+            f"{e['score']:.3f}",
+            ", ".join(e["components"]) + marks,
+        )
+    con.print(front)
+    terms = Table(title="selected terms (present by the significance test)", title_justify="left")
+    terms.add_column("component", no_wrap=True)
+    for col in ("Hz", "forward µm", "± µm", "phase rad", "backward µm", "ΔR²"):
+        terms.add_column(col, justify="right")
+    for t in doc["terms"]:
+        name = t["component"]
+        if "nearest" in t:
+            near = t["nearest"]
+            name += f" (nearest {near['component']}, {near['difference_hz']:+.3f} Hz)"
+        terms.add_row(
+            name,
+            f"{t['frequency_hz']:.4f}",
+            f"{t['amplitude_m'] * 1e6:.3f}",
+            f"{t['amplitude_se_m'] * 1e6:.3f}",
+            f"{t['phase_rad']:+.3f}",
+            f"{t['backward_amplitude_m'] * 1e6:.3f}",
+            f"{t['r2_drop']:.2e}",
+        )
+    con.print(terms)
+    con.print(f"[bold]z[/bold] = {doc['equation']['z']}")
+    con.print(f"[bold]y[/bold] = {doc['equation']['y']}")
+    con.print(
+        f"R² = {doc['r2']:.4f} (z {doc['r2_z']:.4f}, y {doc['r2_y']:.4f}); "
+        f"residual σ = {doc['noise_m'] * 1e6:.3f} µm per channel"
+    )
+    a = doc["analytic"]
+    p = a["parameters"]
+    parts = []
+    for amp, ph in (("E_C", "theta_C"), ("E_M", "theta_M"), ("E_S", "theta_S")):
+        if p.get(amp) is not None:
+            parts.append(f"{amp} = {p[amp] * 1e6:.3f} µm, {ph} = {p[ph]:+.3f} rad")
+    con.print("Eqs. 4-5: " + ("; ".join(parts) or "none of the paper's terms found"))
+    con.print(
+        f"  matched {', '.join(a['matched']) or '-'}; missing {', '.join(a['missing']) or '-'}; "
+        f"R² of Eqs. 4-5 alone {a['r2']:.4f}; sympy check "
+        + ("passed" if a["sympy_equal"] else "FAILED")
+    )
+    if a["whirl"]:
+        con.print("  whirl: " + ", ".join(f"{k} {v}" for k, v in a["whirl"].items()))
+    for note in doc["notes"]:
+        con.print(f"note: {note}")
+    con.print(f"[dim]{doc['engine']} engine, {doc['seconds']:.2f} s[/dim]")
