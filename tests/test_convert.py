@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import importlib.util
+import tomllib
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -13,7 +15,8 @@ from click.testing import CliRunner
 
 from orbitsr import open_run
 from orbitsr.cli import main
-from orbitsr.convert import ConvertError, convert, suggest_map
+from orbitsr.convert import ConvertError, convert, suggest_map, unit_from_name
+from orbitsr.io.sources import SourceTable
 from orbitsr.sim import load_case, simulate
 
 RPM = 2 * np.pi / 60
@@ -255,3 +258,162 @@ def test_cli_convert_then_discover(tmp_path, original):
     again = cli.invoke(main, ["convert", str(path), "--map", str(map_path), "-o", str(out)])
     assert again.exit_code == 2 and "--force" in again.stderr
     assert cli.invoke(main, ["discover", str(out)]).exit_code == 0
+
+
+# -- convert --suggest (issue 18 item 1) ---------------------------------------------------
+
+
+class _Names(SourceTable):
+    """An in-memory table: any channel names, for --suggest."""
+
+    format_name = "memory"
+
+    def __init__(self, names, path="rig.csv"):
+        super().__init__(Path(path))
+        self.names = list(names)
+
+    @property
+    def channels(self):
+        return self.names
+
+    def _read(self, name):
+        return np.zeros(3)
+
+
+def _channel_units(text: str) -> dict[str, tuple[str, str | None]]:
+    doc = tomllib.loads(text)
+    return {p: (s["column"], s.get("units")) for p, s in doc["channels"].items()}
+
+
+@pytest.mark.parametrize(
+    ("column", "path", "unit"),
+    [
+        ("Torque_kNm", "/loads/torque", "kN·m"),
+        ("Torque_Nm", "/loads/torque", "N·m"),
+        ("Torque [kN·m]", "/loads/torque", "kN·m"),
+        ("Bending_Y_kNm", "/loads/bending_y", "kN·m"),
+        ("SunProxY_mm", "/sun/y", "mm"),
+        ("SunProxY_um", "/sun/y", "um"),
+        ("LSS_rpm", "/speed/main_shaft", "rpm"),
+        ("LSS_radps", "/speed/main_shaft", "rad/s"),
+        ("LSS_rad_s", "/speed/main_shaft", "rad/s"),
+        ("LSS_Hz", "/speed/main_shaft", "Hz"),
+        ("Sun_speed_rpm", "/speed/sun", "rpm"),
+    ],
+)
+def test_suggest_reads_the_unit_from_every_usual_suffix(column, path, unit):
+    text = suggest_map(_Names(["Time_s", column]))
+    got = _channel_units(text)
+    assert got[path] == (column, unit)
+    assert "CHECK" not in text.split(column)[1].splitlines()[0]
+
+
+def test_unit_from_name_knows_forces_and_temperatures():
+    assert unit_from_name("PB_A_up_N") == ("bearing_load", "N")
+    assert unit_from_name("PB_A_up_kN") == ("bearing_load", "kN")
+    assert unit_from_name("Oil_degC") == ("temperature", "degC")
+    assert unit_from_name("Sun_nm") is None  # nanometres, or a careless N·m: never guessed
+    assert unit_from_name("Speedometer") is None
+
+
+def test_suggest_marks_a_load_without_a_unit_and_a_unit_of_the_wrong_quantity():
+    text = suggest_map(_Names(["Time_s", "SunY_um", "SunZ_um", "LSS_rpm", "Torque", "bend_y_kN"]))
+    lines = {ln.split(" = ")[0]: ln for ln in text.splitlines() if ln.startswith('"/')}
+    assert "# CHECK: unit unknown" in lines['"/loads/torque"']
+    assert 'units = "N·m"' in lines['"/loads/torque"']
+    assert "# CHECK: the name says kN" in lines['"/loads/bending_y"']
+    assert "CHECK" not in lines['"/sun/y"']
+
+
+def test_suggest_does_not_list_the_time_column_as_not_mapped():
+    text = suggest_map(_Names(["Time_ms", "SunY_um", "SunZ_um", "LSS_rpm", "Oil_degC"]))
+    doc = tomllib.loads(text)
+    assert doc["run"]["time"] == "Time_ms" and doc["run"]["time_units"] == "ms"
+    not_mapped = [ln for ln in text.splitlines() if ln.startswith("# not mapped")]
+    assert not_mapped == ["# not mapped: Oil_degC"]
+
+
+def test_suggest_then_convert_with_the_map_unedited_stores_newton_metres(tmp_path):
+    n = 500
+    t = np.arange(n) / 100.0
+    source = tmp_path / "rig.csv"
+    pd.DataFrame(
+        {
+            "Time_s": t,
+            "SunProxY_um": 50 * np.sin(t),
+            "SunProxZ_um": 50 * np.cos(t),
+            "LSS_rpm": np.full(n, 22.1),
+            "Torque_kNm": np.full(n, 325.0),
+        }
+    ).to_csv(source, index=False)
+    cli = CliRunner()
+    suggested = cli.invoke(main, ["convert", str(source), "--suggest"])
+    assert suggested.exit_code == 0, suggested.output
+    map_path = tmp_path / "rig.map.toml"
+    map_path.write_text(suggested.stdout, encoding="utf-8")
+    out = tmp_path / "rig.h5"
+    result = cli.invoke(main, ["convert", str(source), "--map", str(map_path), "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    run = open_run(out)
+    np.testing.assert_allclose(run["/loads/torque"], 325e3)
+    np.testing.assert_allclose(run.sun_y, 50e-6 * np.sin(t), atol=1e-15)
+    np.testing.assert_allclose(run["/speed/main_shaft"], 22.1 * RPM)
+
+
+HOSTILE_NAMES = [
+    'Sun"Y_um',
+    "SunZ\\um",
+    "LSS\nrpm",
+    "Torque\t_kNm",
+    "ünïcødé_sun_y",
+    "名前",
+    "a\x00b",
+    "\x7f\x1b[31mred",
+    "'''",
+    '"""',
+    "# not a comment",
+    "x = 1",
+    "[channels]",
+    "\\u0041",
+    "trailing\\",
+    "\ud800lone",
+    "",
+    " ",
+]
+
+
+def test_suggest_always_emits_valid_toml_that_names_the_columns_as_they_are():
+    for k in range(len(HOSTILE_NAMES)):
+        names = HOSTILE_NAMES[k:] + HOSTILE_NAMES[:k]
+        text = suggest_map(_Names(names, path='we"ird\nname.csv'))
+        doc = tomllib.loads(text)  # never raises
+        for spec in doc["channels"].values():
+            assert spec["column"] in names
+        if "time" in doc["run"]:
+            assert doc["run"]["time"] in names
+
+
+def test_suggest_on_a_csv_with_hostile_headers_round_trips(tmp_path):
+    n = 300
+    t = np.arange(n) / 100.0
+    source = tmp_path / "rig.csv"
+    pd.DataFrame(
+        {
+            "time": t,
+            'sun "y" \\ µm_um': np.sin(t),
+            "sun\nz_um": np.cos(t),
+            "LSS, main_rpm": np.full(n, 22.1),
+        }
+    ).to_csv(source, index=False)
+    cli = CliRunner()
+    suggested = cli.invoke(main, ["convert", str(source), "--suggest"])
+    assert suggested.exit_code == 0, suggested.output
+    doc = tomllib.loads(suggested.stdout)
+    assert doc["channels"]["/sun/y"]["column"] == 'sun "y" \\ µm_um'
+    assert doc["channels"]["/sun/z"]["column"] == "sun\nz_um"
+    map_path = tmp_path / "m.toml"
+    map_path.write_text(suggested.stdout, encoding="utf-8")
+    out = tmp_path / "r.h5"
+    result = cli.invoke(main, ["convert", str(source), "--map", str(map_path), "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    np.testing.assert_allclose(open_run(out).sun_z, 1e-6 * np.cos(t), atol=1e-15)
