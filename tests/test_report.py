@@ -109,7 +109,7 @@ def test_a_failed_report_leaves_the_previous_one_intact(tmp_path):
     finally:
         report_sections.SECTIONS[1] = victim
     assert index.read_bytes() == before
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["index.html"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["index.html", "report.html"]
 
 
 def test_cli_discover_report_default_folder(tmp_path, monkeypatch):
@@ -117,7 +117,68 @@ def test_cli_discover_report_default_folder(tmp_path, monkeypatch):
     path = write_run(simulate(load_case("grc-rated"), seconds=60.0).run, tmp_path / "rated.h5")
     result = CliRunner().invoke(main, ["discover", str(path), "--report"])
     assert result.exit_code == 0, result.output
-    assert (tmp_path / "reports" / "rated" / "index.html").exists()
+    folder = tmp_path / "reports" / "rated"
+    assert sorted(p.name for p in folder.iterdir()) == ["discover.html", "index.html"]
+
+
+def _links(index) -> list[str]:
+    return re.findall(r'<a href="([^"]+)">', index.read_text())
+
+
+def test_two_commands_on_one_run_keep_both_reports_and_an_index(tmp_path):
+    """discover --report then loadshare --report: neither replaces the other (issue 18.2)."""
+    path = write_run(simulate(load_case("grc-rated"), seconds=60.0).run, tmp_path / "rated.h5")
+    out = tmp_path / "rep"
+    cli = CliRunner()
+    first = cli.invoke(main, ["discover", str(path), "--report", str(out)])
+    assert first.exit_code == 0, first.output
+    discovered = (out / "discover.html").read_bytes()
+    assert _links(out / "index.html") == ["discover.html"]
+    second = cli.invoke(main, ["loadshare", str(path), "--report", str(out)])
+    assert second.exit_code == 0, second.output
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["discover.html", "index.html", "loadshare.html"]
+    assert (out / "discover.html").read_bytes() == discovered  # untouched
+    assert '<section id="pareto">' in discovered.decode()
+    assert '<section id="loadshare">' in (out / "loadshare.html").read_text()
+    index = (out / "index.html").read_text()
+    assert _links(out / "index.html") == ["discover.html", "loadshare.html"]
+    assert "orbitsr discover: rated.h5" in index and "orbitsr loadshare: rated.h5" in index
+    assert "<script" not in index and "default-src 'none'" in index
+    # every report links back to the index
+    assert 'href="index.html"' in (out / "loadshare.html").read_text()
+    assert f"{out / 'loadshare.html'}" in second.output
+
+
+def test_report_names_follow_the_part_given(tmp_path):
+    from orbitsr.report import report_name
+
+    assert report_name(discovery=object()) == "discover"
+    assert report_name(gap=object(), batch=None) == "gap"  # what `orbitsr gap` passes
+    assert report_name(comparison=object()) == "compare"
+    assert report_name(discovery=object(), loadshare=object()) == "report"
+    assert report_name() == "report"
+    run = simulate(load_case("grc-rated"), seconds=20.0).run
+    with pytest.raises(ValueError, match="index"):
+        write_report(tmp_path, run, name="index")
+    with pytest.raises(ValueError, match="letters"):
+        write_report(tmp_path, run, name="../x")
+
+
+def test_an_index_html_of_an_older_orbitsr_is_kept_not_replaced(tmp_path):
+    """Before one file per command, a full report was index.html: it becomes a listed file."""
+    old = "<!DOCTYPE html><html><head><title>orbitsr report: old.h5</title></head></html>"
+    (tmp_path / "index.html").write_text(old)
+    run = simulate(load_case("grc-rated"), seconds=20.0).run
+    write_report(tmp_path, run, name="report")
+    assert (tmp_path / "index-earlier.html").read_text() == old
+    assert _links(tmp_path / "index.html") == ["report.html", "index-earlier.html"]
+    write_report(tmp_path, run, name="report")  # our own index is simply rewritten
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "index-earlier.html",
+        "index.html",
+        "report.html",
+    ]
 
 
 @requires_browser

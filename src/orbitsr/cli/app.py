@@ -52,7 +52,9 @@ REPORT_OPTION = click.option(
     flag_value="",
     default=None,
     metavar="[DIR]",
-    help="Also write an HTML report to DIR/index.html (default DIR: reports/<run name>).",
+    help="Also write an HTML report to DIR/<command>.html (e.g. discover.html) and "
+    "rewrite DIR/index.html, which links every report in DIR (default DIR: "
+    "reports/<run name>).",
 )
 
 
@@ -191,13 +193,19 @@ def main(debug: bool) -> None:
         logging.basicConfig(level=logging.DEBUG, format="%(name)s: %(message)s")
 
 
-def _write_report(report_dir: str, run: Any, **parts: Any) -> None:
+def _write_report(report_dir: str, run: Any, name: str | None = None, **parts: Any) -> None:
+    """Write DIR/<name>.html and DIR/index.html; ``name`` defaults to the part given.
+
+    One file per command (gap=... writes gap.html), so a discover report and a
+    gap report of one run live side by side.
+    """
     from orbitsr.report import write_report
 
     folder = Path(report_dir) if report_dir else Path("reports") / Path(run.name).stem
+    command = " ".join(["orbitsr", *sys.argv[1:]])
     with Console(stderr=True).status("writing the report", spinner="dots"):
-        path = write_report(folder, run, command=" ".join(["orbitsr", *sys.argv[1:]]), **parts)
-    _console().print(f"report: [bold]{path}[/bold]")
+        path = write_report(folder, run, command=command, name=name, **parts)
+    _console().print(f"report: [bold]{path}[/bold] (all reports: {path.parent / 'index.html'})")
 
 
 def _percent(change: float | None) -> str:

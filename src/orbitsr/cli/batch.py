@@ -145,7 +145,7 @@ def batch(
         first = good[0]
         n, rate = run_length(first["run"])
         window = (round(first["start_s"] * rate), min(n, round(first["end_s"] * rate)))
-        _write_report(report_dir, open_run(first["run"], window=window), batch=result)
+        _write_report(report_dir, open_run(first["run"], window=window), "batch", batch=result)
     if result.failures:
         # partial failure: the others are written and tabulated; each failure on stderr
         for r in result.failures:

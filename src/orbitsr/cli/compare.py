@@ -77,4 +77,4 @@ def compare(
         table.add_row(comp, *cells)
     _console().print(table)
     if report_dir is not None:
-        _write_report(report_dir, base, comparison=result)
+        _write_report(report_dir, base, "compare", comparison=result)

@@ -104,7 +104,7 @@ def discover(
         result.to_json(json_path)
     _render_discovery(doc)
     if report_dir is not None:
-        _write_report(report_dir, loaded, discovery=result, seed=seed)
+        _write_report(report_dir, loaded, "discover", discovery=result, seed=seed)
 
 
 def _render_discovery(doc: dict[str, Any]) -> None:

@@ -75,4 +75,4 @@ def loadshare(run: Path, json_path: Path | None, report_dir: str | None) -> None
         con.print(f"upwind rows carry {doc['upwind_over_downwind']:.3f}× the downwind rows")
     con.print(f"worst planet: {doc['worst_planet']}")
     if report_dir is not None:
-        _write_report(report_dir, loaded, loadshare=result)
+        _write_report(report_dir, loaded, "loadshare", loadshare=result)

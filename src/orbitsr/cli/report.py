@@ -22,7 +22,8 @@ from orbitsr.io import open_run
     "report_dir",
     default="",
     metavar="DIR",
-    help="Folder of index.html (default: reports/<run name>).",
+    help="Folder of report.html and of index.html, which links every report in it "
+    "(default: reports/<run name>).",
 )
 @click.option("--engine", default="embedded", show_default=True, help="Search backend.")
 @click.option(
@@ -41,9 +42,11 @@ from orbitsr.io import open_run
 def report(run: Path, report_dir: str, engine: str, seed: int, against: tuple[Path, ...]) -> None:
     """Write the full HTML report of RUN: discovery, load share, test cases.
 
-    One self-contained file (figures and styles inlined, no network request)
-    that opens from a USB stick. Load share is included when RUN has bearing
-    gauges, the test-case comparison when --against runs are given.
+    One self-contained file, DIR/report.html (figures and styles inlined, no
+    network request), that opens from a USB stick; DIR/index.html links it and
+    every other report in DIR (discover.html, gap.html, ...). Load share is
+    included when RUN has bearing gauges, the test-case comparison when
+    --against runs are given.
 
     \b
     Example:
@@ -59,6 +62,14 @@ def report(run: Path, report_dir: str, engine: str, seed: int, against: tuple[Pa
         found = run_discovery(loaded, engine=engine, seed=seed)
         shares = load_share(loaded) if "/planet_bearing/tangential" in loaded else None
         table = run_compare(loaded, others) if others else None
+    # named explicitly: without gauges or --against only discovery= is given, and
+    # the derived name would be discover.html, the file of `orbitsr discover`
     _write_report(
-        report_dir, loaded, discovery=found, loadshare=shares, comparison=table, seed=seed
+        report_dir,
+        loaded,
+        "report",
+        discovery=found,
+        loadshare=shares,
+        comparison=table,
+        seed=seed,
     )

@@ -2,15 +2,19 @@
 
 ``write_report(folder, run, discovery=..., loadshare=..., comparison=...)``
 renders every registered section (:mod:`orbitsr.report.sections`) that has
-data, from the Jinja templates in this package, and writes
-``folder/index.html`` atomically.
+data, from the Jinja templates in this package, and writes it atomically to
+``folder/<name>.html``, one file per command (``discover.html``, ``gap.html``,
+...), so reports of one run never replace each other. ``folder/index.html`` is
+then rewritten to link every report in the folder.
 """
 
 from __future__ import annotations
 
 import hashlib
+import html as html_text
 import importlib.metadata
 import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -33,9 +37,24 @@ __all__ = [
     "Section",
     "provenance",
     "render_report",
+    "report_name",
     "section",
+    "write_index",
     "write_report",
 ]
+
+# The file each part gives when it is the only one (the command that makes it).
+_PART_NAMES = {
+    "discovery": "discover",
+    "loadshare": "loadshare",
+    "comparison": "compare",
+    "gap": "gap",
+    "batch": "batch",
+}
+# Reports in the order the index lists them; other HTML files follow by name.
+_ORDER = ("report", "discover", "gap", "loadshare", "compare", "batch")
+_INDEX_MARK = '<meta name="orbitsr-index" content="1">'
+_TITLE = re.compile(r"<title>(.*?)</title>", re.S)
 
 
 def _environment() -> Environment:
@@ -95,8 +114,8 @@ def provenance(
     return out
 
 
-def render_report(inputs: ReportInputs) -> str:
-    """The report's HTML text."""
+def render_report(inputs: ReportInputs, kind: str = "report") -> str:
+    """The report's HTML text; ``kind`` (its file name) is recorded for the index."""
     env = _environment()
     rendered = []
     for s in SECTIONS:
@@ -106,7 +125,7 @@ def render_report(inputs: ReportInputs) -> str:
         body = env.get_template(s.template).render(**ctx)
         rendered.append({"name": s.name, "title": s.title, "body": Markup(body)})
     css = Markup(env.get_template("report.css").render())
-    title = f"orbitsr report: {Path(inputs.run.name).name}"
+    title = f"orbitsr {kind}: {Path(inputs.run.name).name}"
     if inputs.gap is not None and inputs.gap.pairs:
         pair = inputs.gap.pairs[0]
         title = (
@@ -118,7 +137,84 @@ def render_report(inputs: ReportInputs) -> str:
         run=inputs.run.name,
         css=css,
         sections=rendered,
+        kind=kind,
     )
+
+
+def report_name(**parts: Any) -> str:
+    """The file name (without ``.html``) of a report made of ``parts``.
+
+    A single part names the command that makes it (``gap=...`` gives ``gap``,
+    ``discovery=...`` gives ``discover``); several parts, or none, give
+    ``report``, the file of ``orbitsr report``.
+    """
+    given = [k for k, v in parts.items() if v is not None]
+    unknown = set(given) - set(_PART_NAMES)
+    if unknown:
+        raise TypeError(f"unknown report parts: {', '.join(sorted(unknown))}")
+    return _PART_NAMES[given[0]] if len(given) == 1 else "report"
+
+
+def _head(path: Path) -> str:
+    # the title sits at the top of the file: no need to read megabytes
+    with open(path, encoding="utf-8", errors="replace") as fh:
+        return fh.read(8192)
+
+
+def _listed(folder: Path) -> list[dict[str, Any]]:
+    """Every HTML file in ``folder`` but the index (and half-written ``.part`` files)."""
+    files = [
+        p
+        for p in folder.glob("*.html")
+        if p.name != "index.html" and not p.name.startswith(".") and p.is_file()
+    ]
+    rank = {name: k for k, name in enumerate(_ORDER)}
+    files.sort(key=lambda p: (rank.get(p.stem, len(rank)), p.name))
+    out = []
+    for p in files:
+        head = _head(p)
+        title = _TITLE.search(head)
+        stat = p.stat()
+        out.append(
+            {
+                "href": p.name,
+                "title": html_text.unescape(title.group(1).strip()) if title else p.name,
+                "written": time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(stat.st_mtime)),
+                "size": f"{stat.st_size / 1e6:.2f} MB"
+                if stat.st_size >= 1e5
+                else f"{stat.st_size / 1e3:.0f} kB",
+            }
+        )
+    return out
+
+
+def _keep_earlier_index(folder: Path) -> None:
+    """An ``index.html`` that is not our index (a report of an older orbitsr) is kept."""
+    index = folder / "index.html"
+    if not index.is_file() or _INDEX_MARK in _head(index):
+        return
+    n, keep = 1, folder / "index-earlier.html"
+    while keep.exists():
+        n += 1
+        keep = folder / f"index-earlier-{n}.html"
+    index.rename(keep)
+
+
+def write_index(folder: str | os.PathLike[str]) -> Path:
+    """Rewrite ``folder/index.html`` (atomically): a link to every report in the folder."""
+    folder = Path(folder)
+    _keep_earlier_index(folder)
+    env = _environment()
+    html = env.get_template("index.html.j2").render(
+        title=f"orbitsr reports: {folder.name or folder.resolve().name}",
+        folder=str(folder),
+        css=Markup(env.get_template("report.css").render()),
+        mark=Markup(_INDEX_MARK),
+        reports=_listed(folder),
+    )
+    target = folder / "index.html"
+    write_text_atomic(target, html)
+    return target
 
 
 def write_report(
@@ -132,8 +228,34 @@ def write_report(
     batch: Any = None,
     command: str | None = None,
     seed: int | None = None,
+    name: str | None = None,
 ) -> Path:
-    """Render and write ``folder/index.html`` (atomically); returns its path."""
+    """Render and write ``folder/<name>.html`` (atomically), then the folder's index.
+
+    Parameters
+    ----------
+    folder : path
+        Created if missing; other reports in it are left alone.
+    run : Run
+    discovery, loadshare, comparison, gap, batch : optional
+        The parts to show; sections without data are left out.
+    command, seed : optional
+        Recorded in the provenance section.
+    name : str, optional
+        The file name without ``.html``: letters, digits, ``-`` and ``_``, not
+        ``index``. Default: :func:`report_name` of the parts given.
+
+    Returns
+    -------
+    Path
+        The report written (``folder/index.html`` links it).
+    """
+    if name is None:
+        name = report_name(
+            discovery=discovery, loadshare=loadshare, comparison=comparison, gap=gap, batch=batch
+        )
+    if not re.fullmatch(r"[A-Za-z0-9_-]+", name) or name == "index":
+        raise ValueError(f"report name {name!r}: use letters, digits, - and _, not 'index'")
     inputs = ReportInputs(
         run=run,
         discovery=discovery,
@@ -143,7 +265,8 @@ def write_report(
         batch=batch,
         provenance=provenance(run, discovery, command, seed),
     )
-    html = render_report(inputs)
-    target = Path(folder) / "index.html"
+    html = render_report(inputs, kind=name)
+    target = Path(folder) / f"{name}.html"
     write_text_atomic(target, html)
+    write_index(folder)
     return target
