@@ -18,6 +18,7 @@ __all__ = [
     "GapError",
     "GearboxError",
     "KinematicsError",
+    "LawError",
     "LoadShareError",
     "OrbitsrError",
     "RunFileError",
@@ -78,6 +79,10 @@ class ConvertError(OrbitsrError):
 
 class GapError(OrbitsrError):
     """Runs that cannot be compared for a gap diagnosis."""
+
+
+class LawError(OrbitsrError):
+    """Runs or options from which no law across operating points can be sought."""
 
 
 class LoadShareError(OrbitsrError):

@@ -15,6 +15,7 @@ from orbitsr.cli import (  # noqa: F401  (importing a command module registers i
     engines,
     gap,
     inspect,
+    laws,
     loadshare,
     report,
     synth,

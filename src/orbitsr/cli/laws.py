@@ -1,0 +1,159 @@
+"""`orbitsr laws`: how each source's amplitude depends on the operating point, as equations."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import click
+from rich.console import Console
+from rich.markup import escape
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from orbitsr.cli.app import _console, main
+from orbitsr.io import open_run
+
+
+@main.command()
+@click.argument("runs", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option(
+    "--vars",
+    "variables",
+    metavar="NAME[,NAME…]",
+    help="Operating variables of the laws, comma-separated: non_torque_load_kN, torque_kNm, "
+    "speed_rpm, bending_1p_kNm (default: every one that varies across RUNS).",
+)
+@click.option(
+    "--component",
+    "components",
+    multiple=True,
+    help="Only this component (repeatable), e.g. carrier_1p; default: every one that stands "
+    "clear of the noise in some run.",
+)
+@click.option(
+    "--max-complexity",
+    type=click.IntRange(3, 11),
+    default=9,
+    show_default=True,
+    help="Largest law, in nodes as PySR counts them.",
+)
+@click.option(
+    "--engine",
+    type=click.Choice(["embedded"]),
+    default="embedded",
+    show_default=True,
+    help="Law search: embedded enumerates every law up to --max-complexity.",
+)
+@click.option(
+    "--json",
+    "json_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Also write the laws (schema orbitsr.laws/1) to this file.",
+)
+@click.option("--all", "show_all", is_flag=True, help="Print every component's Pareto front.")
+def laws(
+    runs: tuple[Path, ...],
+    variables: str | None,
+    components: tuple[str, ...],
+    max_complexity: int,
+    engine: str,
+    json_path: Path | None,
+    show_all: bool,
+) -> None:
+    """Find how each source of the sun's orbit depends on load, torque and speed.
+
+    RUNS are three or more runs of one gearbox at different operating points
+    (the paper's Table 2 cases, say). Each is decomposed into the same
+    kinematic lines, every line's phasor with a standard error that holds
+    under coloured noise. For every component two fronts are searched: the
+    amplitude as every law up to --max-complexity nodes (+ × ÷, square, sqrt,
+    abs, exp; constants fitted by weighted least squares), and the complex
+    phasor as a linear law in the variables (a fixed runout plus a
+    load-proportional bending add as phasors, so their amplitude is the square
+    root of a quadratic). One law per component is selected by description
+    length, and each front member has its leave-one-run-out prediction error,
+    the error to expect at an untested load.
+
+    \b
+    Examples:
+        orbitsr laws rated.h5 m200kN.h5 p200kN.h5 m100kN.h5 p100kN.h5
+        orbitsr laws runs/*.h5 --vars non_torque_load_kN --json laws.json
+        orbitsr laws runs/*.h5 --component carrier_1p --all
+    """
+    from orbitsr.law import laws as find_laws
+
+    names = None if variables is None else [v.strip() for v in variables.split(",") if v.strip()]
+    loaded = [open_run(r) for r in runs]
+    columns = (TextColumn("laws"), BarColumn(), TextColumn("{task.completed}/{task.total}"))
+    with Progress(
+        *columns, TimeElapsedColumn(), console=Console(stderr=True), transient=True
+    ) as bar:
+        task = bar.add_task("laws", total=None)
+        result = find_laws(
+            loaded,
+            variables=names,
+            engine=engine,
+            max_complexity=max_complexity,
+            components=list(components) or None,
+            progress=lambda done, total: bar.update(task, completed=done, total=total),
+        )
+    if json_path is not None:
+        result.to_json(json_path)
+    _render(result.to_dict(), show_all)
+
+
+def _render(doc: dict[str, Any], show_all: bool) -> None:
+    con = _console()
+    names = list(doc["variables"])
+    runs = Table(title="runs", title_justify="left")
+    runs.add_column("run", no_wrap=True)
+    for n in names:
+        runs.add_column(n, justify="right", no_wrap=True)
+    for r in doc["runs"]:
+        runs.add_row(escape(Path(r["run"]).name), *(f"{r[n]:.4g}" for n in names))
+    con.print(runs)
+    for law in doc["laws"]:
+        head = f"[bold]{escape(law['component'])}[/bold] ({law['whirl']} whirl, "
+        head += f"{law['frequency_hz']:.4f} Hz)"
+        if law["expression"] is None:
+            con.print(head + ": no law")
+            continue
+        loo = law["loo_rmse_m"]
+        con.print(head)
+        con.print(f"  amplitude (m) = {escape(_short(law['expression']))}")
+        con.print(
+            f"  from the {law['quantity']} front; leave-one-run-out error "
+            + ("n/a" if loo is None else f"{loo * 1e6:.3f} µm")
+            + f"; scatter beyond the runs' SEs s² = {law['variance_factor']:.2f}"
+        )
+        amps = ", ".join(
+            f"{d['amplitude_m'] * 1e6:.2f}±{d['se_m'] * 1e6:.2f}" for d in law["data"]
+        )
+        con.print(f"  measured µm: {amps}")
+        if show_all:
+            front = Table(
+                title=f"Pareto fronts of {escape(law['component'])}", title_justify="left"
+            )
+            for col in ("front", "cx", "loss", "score", "MDL", "LOO µm", "law"):
+                front.add_column(col, justify="left" if col in ("front", "law") else "right")
+            for m in law["pareto"]:
+                front.add_row(
+                    m["quantity"].replace("_m", ""),
+                    str(m["complexity"]),
+                    f"{m['loss']:.3g}",
+                    f"{m['score']:.3f}",
+                    "" if m["bic"] is None else f"{m['bic']:.1f}",
+                    "" if m["loo_rmse_m"] is None else f"{m['loo_rmse_m'] * 1e6:.3f}",
+                    ("★ " if m["selected"] else "") + escape(_short(m["expression"])),
+                )
+            con.print(front)
+    for note in doc["notes"]:
+        con.print(f"note: {escape(note)}")
+
+
+def _short(expression: str) -> str:
+    """The law with 5 significant digits (the JSON keeps them all)."""
+    import sympy as sp
+
+    return str(sp.N(sp.sympify(expression), 5))

@@ -1,0 +1,86 @@
+"""Laws across runs: how each sun-orbit source depends on the operating point.
+
+``orbitsr.laws(runs)`` tabulates every component's phasor in every run
+(:mod:`orbitsr.law.table`), searches an amplitude front over every law up to a
+complexity (:mod:`orbitsr.law.forms`, :mod:`orbitsr.law.fit`) and a phasor
+front of complex-linear laws (:mod:`orbitsr.law.search`), and selects one law
+per component by a quasi-BIC; each front member carries its
+leave-one-run-out prediction error.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from orbitsr.exceptions import LawError
+from orbitsr.law.result import LAWS_SCHEMA, Law, Laws
+from orbitsr.law.search import n_symbols, search_amplitude, search_phasor, select
+from orbitsr.law.table import VARIABLES, LawTable, law_table
+from orbitsr.run import Run
+
+__all__ = ["LAWS_SCHEMA", "VARIABLES", "Law", "LawTable", "Laws", "law_table", "laws"]
+
+log = logging.getLogger(__name__)
+ENGINES = ("embedded",)
+
+
+def laws(
+    runs: Sequence[Run | str | Path],
+    variables: Sequence[str] | None = None,
+    engine: str = "embedded",
+    max_complexity: int = 9,
+    components: Sequence[str] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> Laws:
+    """Discover each component's law across ``runs``.
+
+    Parameters
+    ----------
+    runs : sequence of Run or path
+        At least three runs of one gearbox at different operating points.
+    variables : sequence of str, optional
+        Operating variables (:data:`VARIABLES`); default: every one that varies.
+    engine : str
+        ``embedded``: the exhaustive enumeration (the only law engine so far).
+    max_complexity : int
+        Largest law, in nodes as PySR counts them (3 to 11).
+    components : sequence of str, optional
+        Only these components (default: every one that stands clear of the
+        noise in some run).
+    progress : callable, optional
+        ``progress(done, total)`` after each component.
+
+    Returns
+    -------
+    Laws
+    """
+    from orbitsr.io import open_run
+
+    if engine not in ENGINES:
+        raise LawError(
+            f"unknown law engine {engine!r}: expected one of {', '.join(ENGINES)} "
+            "(Operon and PySR search single runs in `orbitsr discover`, not laws yet)"
+        )
+    if not 3 <= int(max_complexity) <= 11:
+        raise LawError(f"max_complexity must be 3 to 11, got {max_complexity}")
+    t0 = time.perf_counter()
+    loaded = [r if isinstance(r, Run) else open_run(r) for r in runs]
+    table = law_table(loaded, variables)
+    comps = table.components
+    if components is not None:
+        comps = [table.component(c) for c in components]
+    x = table.matrix()
+    names = list(table.variables)
+    found = []
+    for i, data in enumerate(comps):
+        amp = search_amplitude(x, data.amplitude_m, data.amplitude_se_m, names, max_complexity)
+        pha = search_phasor(x, data.phasor, data.var, data.amplitude_se_m, names)
+        selected, s2 = select([amp, pha], table.n_runs, n_symbols(len(names)))
+        found.append(Law(data, [amp, pha], selected, s2))
+        log.debug("%s: %s", data.component, None if selected is None else selected.expression)
+        if progress is not None:
+            progress(i + 1, len(comps))
+    return Laws(table, found, engine, int(max_complexity), time.perf_counter() - t0)

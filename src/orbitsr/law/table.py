@@ -1,0 +1,216 @@
+"""The table a law is found in: each component's phasor in every run, with its
+standard error, beside each run's operating variables.
+
+Every run is decomposed on one set of kinematic lines (the lines the gap
+diagnosis uses: the cause signatures plus every library line any run holds,
+:func:`orbitsr.diagnose.decompose.terms_for`), so a component weak in one run
+reads near zero there rather than missing, and every phasor has a standard
+error that holds under coloured residuals (HAC). Runs share the contract's
+phase origin (the carrier angle is 0 at the first sample), so the phasors of
+different runs are comparable and a law can be sought for the complex phasor
+as well as for the amplitude.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from orbitsr.diagnose.decompose import decompose, line_key, terms_for
+from orbitsr.exceptions import LawError
+from orbitsr.kinematics import Kinematics
+from orbitsr.run import Run
+
+__all__ = ["VARIABLES", "ComponentData", "LawTable", "law_table"]
+
+# Operating variables a run can give, and where each comes from.
+VARIABLES = {
+    "non_torque_load_kN": "the root attribute non_torque_load_kN",
+    "torque_kNm": "the mean of /loads/torque, kN·m",
+    "speed_rpm": "the mean main-shaft speed, rpm",
+    "bending_1p_kNm": "the mean space-fixed main-shaft moment (/loads/bending_*), kN·m",
+}
+MIN_RUNS = 3
+PRESENT_Z = 5.0  # a component is tabulated where it stands this many SE clear in some run
+PRESENT_M = 5e-8
+VARYING = 1e-3  # relative spread below which a variable is constant across the runs
+
+
+@dataclass(frozen=True)
+class ComponentData:
+    """One component across the runs.
+
+    Attributes
+    ----------
+    component : str
+    frequency_hz : float
+        At the first run's speed.
+    order : float
+        Carrier orders.
+    whirl : str
+        ``forward`` or ``backward``: the larger on average, whose law is sought.
+    phasor : complex ndarray (R,)
+        The dominant whirl's phasor in each run, m.
+    var : ndarray (R,)
+        Its per-axis variance, m².
+    other_amplitude_m : ndarray (R,)
+        The other whirl's amplitude.
+    """
+
+    component: str
+    frequency_hz: float
+    order: float
+    whirl: str
+    phasor: np.ndarray
+    var: np.ndarray
+    other_amplitude_m: np.ndarray
+
+    @property
+    def amplitude_m(self) -> np.ndarray:
+        return np.abs(self.phasor)
+
+    @property
+    def amplitude_se_m(self) -> np.ndarray:
+        # |P| of a phasor with per-axis variance v has variance v to first order
+        return np.sqrt(self.var)
+
+
+@dataclass(frozen=True)
+class LawTable:
+    """Components and operating variables of a set of runs."""
+
+    runs: list[str]
+    variables: dict[str, np.ndarray]
+    components: list[ComponentData]
+    notes: list[str]
+
+    @property
+    def n_runs(self) -> int:
+        return len(self.runs)
+
+    def matrix(self) -> np.ndarray:
+        """(R, V) values of the variables, in ``variables`` order."""
+        return np.column_stack([self.variables[v] for v in self.variables])
+
+    def component(self, name: str) -> ComponentData:
+        for c in self.components:
+            if c.component == name:
+                return c
+        names = [c.component for c in self.components]
+        near = difflib.get_close_matches(name, names, n=1)
+        hint = f" Did you mean {near[0]!r}?" if near else ""
+        raise LawError(f"no component {name!r} in the table (it holds {', '.join(names)}).{hint}")
+
+
+def _operating(run: Run, kin: Kinematics, decomposition: object) -> dict[str, float | None]:
+    op = decomposition.op  # type: ignore[attr-defined]
+    return {
+        "non_torque_load_kN": op.non_torque_load_kN,
+        "torque_kNm": op.torque_kNm,
+        "speed_rpm": op.speed_rpm,
+        "bending_1p_kNm": op.bending_1p_kNm,
+    }
+
+
+def _choose_variables(
+    values: dict[str, list[float | None]], wanted: Sequence[str] | None, notes: list[str]
+) -> dict[str, np.ndarray]:
+    if wanted is not None:
+        chosen: dict[str, np.ndarray] = {}
+        for name in wanted:
+            if name not in VARIABLES:
+                near = difflib.get_close_matches(name, list(VARIABLES), n=1)
+                hint = f" Did you mean {near[0]!r}?" if near else ""
+                raise LawError(
+                    f"unknown operating variable {name!r}: expected one of "
+                    f"{', '.join(VARIABLES)}.{hint}"
+                )
+            column = values[name]
+            missing = [i for i, v in enumerate(column) if v is None or not math.isfinite(v)]
+            if missing:
+                raise LawError(
+                    f"variable {name!r} ({VARIABLES[name]}) is missing in {len(missing)} of "
+                    f"{len(column)} runs: give it in every run or leave it out of --vars"
+                )
+            chosen[name] = np.array(column, float)
+        return chosen
+    chosen = {}
+    for name, column in values.items():
+        if any(v is None or not math.isfinite(v) for v in column):
+            continue
+        arr = np.array(column, float)
+        spread = np.ptp(arr) / max(np.max(np.abs(arr)), 1e-12)
+        if spread > VARYING:
+            chosen[name] = arr
+        else:
+            notes.append(f"{name} is {arr[0]:.4g} in every run: not a variable of the laws")
+    if not chosen:
+        raise LawError(
+            "no operating variable varies across the runs (load, torque, speed and moment "
+            "are the same in all): laws need runs at different operating points"
+        )
+    return chosen
+
+
+def law_table(runs: Sequence[Run], variables: Sequence[str] | None = None) -> LawTable:
+    """Decompose every run on shared lines and tabulate the components.
+
+    Parameters
+    ----------
+    runs : sequence of Run
+        At least three, of one gearbox, sampled alike.
+    variables : sequence of str, optional
+        Operating variables to use (keys of :data:`VARIABLES`); default: each
+        that every run gives and that varies across them.
+    """
+    runs = list(runs)
+    if len(runs) < MIN_RUNS:
+        raise LawError(
+            f"laws need at least {MIN_RUNS} runs at different operating points; got "
+            f"{len(runs)}: give more run files"
+        )
+    first = runs[0]
+    for run in runs[1:]:
+        diff = first.gearbox.difference(run.gearbox)
+        if diff is not None:
+            key, mine, theirs = diff
+            raise LawError(
+                f"{run.name} is of another gearbox than {first.name}: /gearbox {key} is "
+                f"{theirs} there and {mine} in {first.name}; laws need one gearbox"
+            )
+    notes: list[str] = []
+    terms = terms_for(runs)
+    decs = [decompose(r, terms) for r in runs]
+    raw: dict[str, list[float | None]] = {v: [] for v in VARIABLES}
+    for run, dec in zip(runs, decs, strict=True):
+        for k, v in _operating(run, Kinematics.from_run(run), dec).items():
+            raw[k].append(v)
+    chosen = _choose_variables(raw, variables, notes)
+    kin = Kinematics.from_run(first)
+    phasors = np.stack([d.phasor for d in decs])  # (R, K, 2)
+    var = np.stack([d.var for d in decs])
+    comps = []
+    for j, term in enumerate(terms):
+        amp = np.abs(phasors[:, j, :])
+        z = amp / np.sqrt(var[:, j, :])
+        if not ((z >= PRESENT_Z) & (amp >= PRESENT_M)).any():
+            continue
+        d = int(np.argmax(amp.mean(axis=0)))
+        comps.append(
+            ComponentData(
+                component=line_key(term),
+                frequency_hz=float(term.frequency_hz(kin)),
+                order=float(term.order),
+                whirl=("forward", "backward")[d],
+                phasor=phasors[:, j, d].copy(),
+                var=var[:, j, d].copy(),
+                other_amplitude_m=amp[:, 1 - d].copy(),
+            )
+        )
+    if not comps:
+        notes.append("no component stands clear of the noise in any run")
+    return LawTable([r.name for r in runs], chosen, comps, notes)
