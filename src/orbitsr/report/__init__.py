@@ -13,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import html as html_text
 import importlib.metadata
+import math
 import os
 import re
 import sys
@@ -67,7 +68,15 @@ def _environment() -> Environment:
     )
     env.filters["um"] = lambda x: "–" if x is None else f"{x * 1e6:.3f}"
     env.filters["g4"] = lambda x: "–" if x is None else f"{x:.4g}"
+    env.filters["pct"] = _percent
     return env
+
+
+def _percent(change: float | None) -> str:
+    """+12 %, 0 % (rounded first, so never "-0 %"), or n/a where the baseline lacks the line."""
+    if change is None or not math.isfinite(change):
+        return "n/a"
+    return f"{round(change):+d} %" if round(change) else "0 %"
 
 
 def _sha256(path: str) -> str | None:

@@ -33,6 +33,7 @@ __all__ = [
 ]
 
 UM = 1e6
+MODEL_BAND = "#9ecae1"  # light: the grey measurement drawn over it stays readable
 
 
 def _pool(freq: np.ndarray, amp: np.ndarray, lo: float, hi: float, n: int = 1500):
@@ -50,67 +51,156 @@ def _pool(freq: np.ndarray, amp: np.ndarray, lo: float, hi: float, n: int = 1500
     return fa[rows, idx], aa[rows, idx]
 
 
-def _label_peaks(ax: Any, peaks: Any, channel: str, lo: float, hi: float) -> None:
-    sub = peaks[peaks.channel == channel]
+def _renderer(fig: Any) -> Any:
+    """Settle the constrained layout, then freeze it, and return a renderer.
+
+    Label boxes are measured against the final axes; a layout pass after they
+    are placed would move the axes under them.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    fig.draw(renderer)
+    fig.set_layout_engine("none")
+    return renderer
+
+
+def _overlaps(a: Any, b: Any, pad: float = 1.0) -> bool:
+    apart_x = a.x1 + pad <= b.x0 or b.x1 + pad <= a.x0
+    apart_y = a.y1 + pad <= b.y0 or b.y1 + pad <= a.y0
+    return not (apart_x or apart_y)
+
+
+def _label_peaks(
+    ax: Any, renderer: Any, peaks: Any, channel: str, keep: Any, gid: str
+) -> tuple[int, int]:
+    """Label every peak ``keep(f)`` accepts; no two labels overlap, none reaches the title.
+
+    Horizontal labels, the largest peak first, each just above its peak or,
+    where that spot is taken, beside it or lifted in steps with a leader line;
+    all inside the axes, so never on the title. A label that fits nowhere is
+    left out (the peak table under the figure lists every peak). Returns
+    (placed, left out).
+    """
+    from matplotlib.transforms import Bbox
+
+    sub = peaks[peaks.channel == channel].sort_values("amplitude_m", ascending=False)
+    frame = ax.get_window_extent(renderer)
+    to_data = ax.transData.inverted()
+    taken: list[Any] = []
+    placed = left_out = 0
     for row in sub.itertuples():
-        f = row.frequency
-        if not (lo <= f <= hi):
+        f, a = row.frequency, row.amplitude_m * UM
+        if not keep(f):
             continue
-        ax.annotate(
+        probe = ax.text(0, 0, row.component, fontsize=7)
+        size = probe.get_window_extent(renderer)
+        probe.remove()
+        w, h = size.width + 2, size.height + 1
+        px, py = ax.transData.transform((f, a))
+        spot = None
+        for lift in range(16):
+            y0 = py + 3 + lift * (h + 1)
+            for x0 in (px - w / 2, px + 3, px - w - 3):
+                cand = Bbox.from_bounds(x0, y0, w, h)
+                inside = frame.x0 + 1 <= cand.x0 and cand.x1 <= frame.x1 - 1
+                inside = inside and cand.y1 <= frame.y1 - 1
+                if inside and not any(_overlaps(cand, t) for t in taken):
+                    spot = cand
+                    break
+            if spot is not None:
+                break
+        if spot is None:
+            left_out += 1
+            continue
+        taken.append(spot)
+        anchor = to_data.transform((spot.x0 + 1, spot.y0))
+        lifted = spot.y0 > py + 4 or not (spot.x0 <= px <= spot.x1)
+        ann = ax.annotate(
             row.component,
-            (f, row.amplitude_m * UM),
-            textcoords="offset points",
-            xytext=(0, 4),
-            ha="center",
+            (f, a),
+            xytext=(float(anchor[0]), float(anchor[1])),
+            textcoords="data",
+            ha="left",
+            va="bottom",
             fontsize=7,
             color=color(row.component),
-            rotation=90,
-            va="bottom",
+            arrowprops={"arrowstyle": "-", "color": color(row.component), "lw": 0.5}
+            if lifted
+            else None,
         )
+        ann.set_gid(f"{gid}-{placed}")
+        placed += 1
+    return placed, left_out
 
 
 def _unit(spec: Spectrum) -> str:
     return "Hz" if spec.unit == "Hz" else "order (cycles per carrier revolution)"
 
 
+def _headroom(ax: Any, a: np.ndarray) -> None:
+    """The panel's own amplitude scale, with room above the tallest peak for labels."""
+    top = float(np.nanmax(a)) if a.size and np.isfinite(a).any() else 0.0
+    top = top if top > 0 else 1.0
+    ax.set_ylim(-0.04 * top, 1.7 * top)
+
+
 def spectra_panels(s: Spectra, scale: float) -> str:
-    """Y and Z amplitude spectra in the paper's two bands (Fig. 5), peaks labelled."""
-    fig = figure(9.0, 5.2)
-    axes = fig.subplots(2, 2, sharey="row")
+    """Y and Z amplitude spectra in the paper's two bands (Fig. 5), peaks labelled.
+
+    Every panel has its own amplitude scale: on the 0–60 µm axis of the low
+    band, the 25–40 Hz band's sub-µm mesh peak would be invisible.
+    """
+    fig = figure(9.0, 5.6)
+    axes = fig.subplots(2, 2)
+    drawn = []
     for r, (spec, name) in enumerate(((s.y, "Y (horizontal)"), (s.z, "Z (vertical)"))):
         for c, (lo_hz, hi_hz) in enumerate(BANDS_HZ):
             lo, hi = lo_hz / scale, hi_hz / scale
             ax = axes[r][c]
             f, a = _pool(spec.frequency, spec.amplitude, lo, hi)
-            ax.plot(f, a * UM, color=color("measured"), lw=0.8)
-            _label_peaks(ax, s.peaks, spec.channel, lo, hi)
+            ax.plot(f, a * UM, color=color("measured"), lw=0.8)[0].set_gid(f"spectra-line-{r}{c}")
+            ax.patch.set_gid(f"spectra-axes-{r}{c}")
             ax.set_xlim(lo, hi)
+            _headroom(ax, a * UM)
             ax.set_title(f"sun {name}, {lo_hz:g}–{hi_hz:g} Hz")
+            ax.title.set_gid(f"spectra-title-{r}{c}")
             ax.set_xlabel(_unit(spec))
             ax.set_ylabel("amplitude (µm)")
-            ax.margins(y=0.25)
+            drawn.append((ax, spec.channel, lo, hi, f"spectra-label-{r}{c}"))
+    renderer = _renderer(fig)
+    for ax, channel, lo, hi, gid in drawn:
+        _label_peaks(ax, renderer, s.peaks, channel, lambda f, lo=lo, hi=hi: lo <= f <= hi, gid)
     return svg(fig)
 
 
 def whirl_panels(s: Spectra, scale: float) -> str:
-    """Full spectrum of z + i·y: forward whirl right, backward left."""
-    fig = figure(9.0, 2.8)
+    """Full spectrum of z + i·y: forward whirl right, backward left; own scale per panel."""
+    fig = figure(9.0, 3.2)
     axes = fig.subplots(1, 2)
     spec = s.whirl
-    for ax, (lo_hz, hi_hz) in zip(axes, ((0.0, 7.0), (25.0, 40.0)), strict=True):
-        hi = hi_hz / scale
+    drawn = []
+    for k, (ax, (lo_hz, hi_hz)) in enumerate(zip(axes, ((0.0, 7.0), (25.0, 40.0)), strict=True)):
+        lo, hi = lo_hz / scale, hi_hz / scale
         f, a = _pool(spec.frequency, spec.amplitude, -hi, hi, n=3000)
-        if lo_hz > 0:
-            keep = np.abs(f) >= lo_hz / scale
-            f, a = f[keep], a[keep]
-        ax.plot(f, a * UM, ".", ms=1.2, color=color("measured"))
-        _label_peaks(ax, s.peaks, "whirl", -hi, hi)
+        keep = np.abs(f) >= lo
+        f, a = f[keep], a[keep]
+        for side in (f < 0, f > 0):  # a line per side: no stroke across the gap at 0
+            ax.plot(f[side], a[side] * UM, color=color("measured"), lw=0.6)
         ax.axvline(0, color="#cccccc", lw=0.8)
         ax.set_xlim(-hi, hi)
-        ax.set_title(f"z + i·y, |f| ≤ {hi_hz:g} Hz (← backward | forward →)")
+        _headroom(ax, a * UM)
+        band = f"|f| ≤ {hi_hz:g} Hz" if lo_hz == 0 else f"{lo_hz:g} ≤ |f| ≤ {hi_hz:g} Hz"
+        ax.set_title(f"z + i·y, {band} (← backward | forward →)", fontsize=9)
+        ax.title.set_gid(f"whirl-title-{k}")
         ax.set_xlabel(f"signed {_unit(spec)}")
         ax.set_ylabel("amplitude (µm)")
-        ax.margins(y=0.25)
+        drawn.append((ax, lo, hi, f"whirl-label-{k}"))
+    renderer = _renderer(fig)
+    for ax, lo, hi, gid in drawn:
+        _label_peaks(
+            ax, renderer, s.peaks, "whirl", lambda f, lo=lo, hi=hi: lo <= abs(f) <= hi, gid
+        )
     return svg(fig)
 
 
@@ -120,12 +210,17 @@ def _window(t: np.ndarray, seconds: float) -> slice:
 
 
 def orbit_plane(t, y, z, y_model, z_model, revolutions_s: float) -> str:
-    """The orbit in the Y–Z plane over a few revolutions, measured against the model."""
+    """The orbit in the Y–Z plane over a few revolutions, measured against the model.
+
+    The measured dots are drawn over the model line, which would hide them.
+    """
     sl = _window(t, revolutions_s)
     fig = figure(4.6, 4.4)
     ax = fig.subplots()
-    ax.plot(y[sl] * UM, z[sl] * UM, ".", ms=1.5, color=color("measured"), label="measured")
     ax.plot(y_model[sl] * UM, z_model[sl] * UM, color=color("model"), lw=1.0, label="model")
+    ax.plot(
+        y[sl] * UM, z[sl] * UM, ".", ms=1.5, color=color("measured"), label="measured", zorder=3
+    )
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("sun Y, horizontal (µm)")
     ax.set_ylabel("sun Z, vertical (µm)")
@@ -135,15 +230,23 @@ def orbit_plane(t, y, z, y_model, z_model, revolutions_s: float) -> str:
 
 
 def time_series(t, y, z, y_model, z_model, seconds: float, r2: tuple[float, float]) -> str:
-    """Measured and model Y and Z against time (the paper's Fig. 8)."""
+    """Measured and model Y and Z against time (the paper's Fig. 8).
+
+    The model is a wide light band and the thin grey measurement is drawn over
+    it: both stay visible where they agree, and the band shows where they part.
+    """
     sl = _window(t, seconds)
     fig = figure(9.0, 4.2)
     axes = fig.subplots(2, 1, sharex=True)
     for ax, meas, mod, name, q in zip(
         axes, (y, z), (y_model, z_model), ("Y", "Z"), r2, strict=True
     ):
-        ax.plot(t[sl], meas[sl] * UM, color=color("measured"), lw=0.6, label="measured")
-        ax.plot(t[sl], mod[sl] * UM, color=color("model"), lw=1.0, label="model")
+        model = ax.plot(t[sl], mod[sl] * UM, color=MODEL_BAND, lw=2.6, label="model")[0]
+        measured = ax.plot(
+            t[sl], meas[sl] * UM, color=color("measured"), lw=0.6, label="measured", zorder=3
+        )[0]
+        model.set_gid(f"series-model-{name}")
+        measured.set_gid(f"series-measured-{name}")
         ax.set_ylabel(f"sun {name} (µm)")
         ax.set_title(f"sun {name}: R² = {q:.4f}")
         ax.legend(loc="upper right", fontsize=8, ncols=2)
@@ -151,17 +254,43 @@ def time_series(t, y, z, y_model, z_model, seconds: float, r2: tuple[float, floa
     return svg(fig)
 
 
-def component_panels(t, filtered: list[tuple[str, np.ndarray, np.ndarray]], seconds: float) -> str:
-    """Each component: the measurement band-filtered around it against the model term."""
-    sl = _window(t, seconds)
+# the component panels show this many periods of each component's own frequency
+COMPONENT_PERIODS = 8
+
+
+def component_window(frequency_hz: float, seconds: float) -> float:
+    """Seconds shown for a component: a few of its periods, at most ``seconds``.
+
+    One 30 s window for every panel shows 126 periods of sun_2p, a solid block.
+    """
+    if frequency_hz <= 0 or not math.isfinite(frequency_hz):
+        return seconds
+    return min(seconds, COMPONENT_PERIODS / frequency_hz)
+
+
+def component_panels(
+    t, filtered: list[tuple[str, float, np.ndarray, np.ndarray]], seconds: float
+) -> str:
+    """Each component over a few of its own periods: the band-filtered measurement and the term."""
     n = max(len(filtered), 1)
-    fig = figure(9.0, 1.5 * n + 0.6)
-    axes = np.atleast_1d(fig.subplots(n, 1, sharex=True))
-    for ax, (comp, meas, mod) in zip(axes, filtered, strict=False):
-        ax.plot(
-            t[sl], meas[sl] * UM, color=color("measured"), lw=0.8, label="filtered measurement"
+    fig = figure(9.0, 1.7 * n + 0.4)
+    axes = np.atleast_1d(fig.subplots(n, 1))
+    for ax, (comp, f, meas, mod) in zip(axes, filtered, strict=False):
+        shown = component_window(f, seconds)
+        sl = _window(t, shown)
+        ax.plot(t[sl], mod[sl] * UM, color=color(comp), lw=1.4, label=f"model {comp}")[0].set_gid(
+            f"component-model-{comp}"
         )
-        ax.plot(t[sl], mod[sl] * UM, color=color(comp), lw=1.0, label=f"model {comp}")
+        ax.plot(
+            t[sl],
+            meas[sl] * UM,
+            color=color("measured"),
+            lw=0.7,
+            label="filtered measurement",
+            zorder=3,
+        )
+        ax.set_xlim(t[sl][0], t[sl][-1])
+        ax.set_title(f"{comp}, {f:.4g} Hz: first {shown:.3g} s", loc="left", fontsize=9)
         ax.set_ylabel("Z (µm)")
         ax.legend(loc="upper right", fontsize=7, ncols=2)
     axes[-1].set_xlabel("time (s)")
@@ -175,8 +304,8 @@ def buildup_panels(t, z, steps: list[tuple[str, np.ndarray, float]], seconds: fl
     fig = figure(9.0, 1.4 * n + 0.6)
     axes = np.atleast_1d(fig.subplots(n, 1, sharex=True))
     for ax, (label, model, r2) in zip(axes, steps, strict=False):
-        ax.plot(t[sl], z[sl] * UM, color=color("measured"), lw=0.6)
-        ax.plot(t[sl], model[sl] * UM, color=color(label.split(" + ")[-1]), lw=1.0)
+        ax.plot(t[sl], model[sl] * UM, color=color(label.split(" + ")[-1]), lw=1.4)
+        ax.plot(t[sl], z[sl] * UM, color=color("measured"), lw=0.6, zorder=3)
         ax.set_title(f"+ {label.split(' + ')[-1]}: R² = {r2:.4f}", loc="left")
         ax.set_ylabel("Z (µm)")
     axes[-1].set_xlabel("time (s)")

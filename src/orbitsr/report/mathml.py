@@ -12,11 +12,28 @@ def _round(expr: sp.Expr, digits: int) -> sp.Expr:
     return expr.xreplace({f: sp.Float(f, digits) for f in expr.atoms(sp.Float)})
 
 
+def _inline(body: str) -> str:
+    return f'<math display="inline">{body}</math>'
+
+
 def mathml(lhs: str, expr: sp.Expr, *, scale: float = 1.0, digits: int = 4) -> Markup:
-    """``lhs = expr`` as a display MathML element; ``scale`` multiplies the expression."""
-    body = sp.mathml(_round(sp.expand(expr * scale), digits), printer="presentation")
+    """``lhs = expr`` as MathML that wraps: one inline element per term.
+
+    Browsers never break a MathML line, so a ten-term equation in one
+    ``<math>`` is wider than the page; separate elements (``= a``, ``+ b``,
+    ``− c``) break between terms like words. ``scale`` multiplies the expression.
+    """
+    expanded = _round(sp.expand(expr * scale), digits)
     head = sp.mathml(sp.Symbol(lhs), printer="presentation")
-    return Markup(f'<math display="block">{head}<mo>=</mo>{body}</math>')
+    parts = []
+    terms = expanded.as_ordered_terms() if isinstance(expanded, sp.Add) else [expanded]
+    for k, term in enumerate(terms):  # the order sympy prints them in
+        negative = term.could_extract_minus_sign()
+        body = sp.mathml(-term if negative else term, printer="presentation")
+        sign = "−" if negative else ("+" if k else "")
+        prefix = f"{head}<mo>=</mo>" if k == 0 else ""
+        parts.append(_inline(f"{prefix}{f'<mo>{sign}</mo>' if sign else ''}{body}"))
+    return Markup(f'<span class="terms">{" ".join(parts)}</span>')
 
 
 def paper_equations() -> list[Markup]:
@@ -24,19 +41,23 @@ def paper_equations() -> list[Markup]:
     e_c, e_m, e_s, alpha = sp.symbols("E_C E_M E_S alpha")
     th_c, th_m, th_s = sp.symbols("theta_C theta_M theta_S")
     w_c, w_s, t = sp.symbols("omega_C omega_S t")
-    z = (
-        e_c * sp.cos(alpha) * sp.cos(w_c * t + th_c)
-        + e_m * sp.cos(2 * w_c * t + th_m)
-        + e_s * sp.cos(2 * w_s * t + th_s)
-    )
-    y = (
-        e_c * sp.cos(alpha) * sp.sin(w_c * t + th_c)
-        + e_m * sp.sin(2 * w_c * t + th_m)
-        + e_s * sp.sin(2 * w_s * t + th_s)
-    )
+    # lists, not sums: sympy would reorder the terms; the paper's order is E_C, E_M, E_S
+    z = [
+        e_c * sp.cos(alpha) * sp.cos(w_c * t + th_c),
+        e_m * sp.cos(2 * w_c * t + th_m),
+        e_s * sp.cos(2 * w_s * t + th_s),
+    ]
+    y = [
+        e_c * sp.cos(alpha) * sp.sin(w_c * t + th_c),
+        e_m * sp.sin(2 * w_c * t + th_m),
+        e_s * sp.sin(2 * w_s * t + th_s),
+    ]
     out = []
-    for name, expr in (("Sun_Z", z), ("Sun_Y", y)):
-        body = sp.mathml(expr, printer="presentation")
-        head = sp.mathml(sp.Symbol(name), printer="presentation")
-        out.append(Markup(f'<math display="block">{head}<mo>=</mo>{body}</math>'))
+    for name, terms in (("Sun_Z", z), ("Sun_Y", y)):
+        head = sp.mathml(sp.Symbol(name), printer="presentation") + "<mo>=</mo>"
+        parts = [
+            _inline(f"{'<mo>+</mo>' if k else head}{sp.mathml(term, printer='presentation')}")
+            for k, term in enumerate(terms)
+        ]
+        out.append(Markup(f'<span class="terms">{" ".join(parts)}</span>'))
     return out

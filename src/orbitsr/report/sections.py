@@ -101,6 +101,14 @@ def section(
     return register
 
 
+def _names(terms: Any) -> list[str]:
+    """Unique readable names: the two mesh sidebands become ``mesh_sideband_minus_1p``
+    and ``mesh_sideband_plus_1p`` (the gap's naming) instead of one name twice."""
+    from orbitsr.diagnose.decompose import line_key
+
+    return [line_key(t) for t in terms]
+
+
 def _um(x: float | None) -> str:
     return "–" if x is None else f"{x * 1e6:.3f}"
 
@@ -193,7 +201,8 @@ def _components(inp: ReportInputs) -> dict[str, Any] | None:
     if d is None or not d.selected.terms:
         return None
     run, kin = inp.run, inp.kin
-    terms = inp.model_terms()[1:]
+    names = _names(d.selected.terms)
+    terms = [(names[k], part) for k, (_, part) in enumerate(inp.model_terms()[1:])]
     z = fill_gaps(run.sun_z)
     filtered = []
     for k in d.buildup_order[:5]:
@@ -203,7 +212,7 @@ def _components(inp: ReportInputs) -> dict[str, Any] | None:
         if f + half >= run.sample_rate_hz / 2:
             continue  # no room for a band filter below Nyquist
         meas = band_filter(z, run.sample_rate_hz, f, half)
-        filtered.append((comp, meas, contribution.real))
+        filtered.append((comp, f, meas, contribution.real))
     steps, acc = [], np.full(run.n_samples, d.selected.coef[0])
     for n, k in enumerate(d.buildup_order[:6]):
         acc = acc + terms[k][1]
@@ -230,14 +239,16 @@ def _pareto(inp: ReportInputs) -> dict[str, Any] | None:
     selected = complexity(d.selected.terms)
     best = doc["selection"]["pysr_best"]["complexity"]
     paper = (doc["analytic"]["simplest_above_0_97"] or {}).get("complexity")
+    names = [_names(e.model.terms) for e in d.front]
     rows = [
         {
             **r,
+            "components": names[k],
             "mark": ("selected " if r["complexity"] == selected else "")
             + ("PySR best " if r["complexity"] == best else "")
             + ("paper rule" if r["complexity"] == paper else ""),
         }
-        for r in doc["pareto"]
+        for k, r in enumerate(doc["pareto"])
     ]
     return {"figure": figures.pareto_plot(doc["pareto"], selected, best, paper), "rows": rows}
 
@@ -248,9 +259,13 @@ def _ablation(inp: ReportInputs) -> dict[str, Any] | None:
     if d is None or not d.selected.terms:
         return None
     doc = d.to_dict()
-    terms = [{**t, "color": color(t["component"])} for t in doc["terms"]]
+    names = _names(d.selected.terms)
+    terms = [
+        {**t, "component": names[k], "color": color(t["component"])}
+        for k, t in enumerate(doc["terms"])
+    ]
     return {
-        "figure": figures.ablation_bars(doc["terms"]),
+        "figure": figures.ablation_bars(terms),
         "terms": terms,
         "analytic": doc["analytic"],
     }
@@ -285,6 +300,7 @@ def _compare(inp: ReportInputs) -> dict[str, Any] | None:
         "figure": figures.compare_bars(labels, c.components, amps),
         "doc": doc,
         "components": c.components,
+        "colors": {k: color(k) for k in c.components},
     }
 
 

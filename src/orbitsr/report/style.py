@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import re
 
 import matplotlib
 from matplotlib.figure import Figure
@@ -28,7 +29,8 @@ def color(component: str) -> str:
     """The colour of a component (stable across figures and runs)."""
     if component in _FIXED:
         return _FIXED[component]
-    base = component.split(" ")[0]
+    # "mesh_sideband [..]" and "mesh_sideband_plus_1p" take their family's colour
+    base = re.split(r" |_minus_|_plus_", component)[0]
     if base in _FIXED:
         return _FIXED[base]
     return _HARMONICS[sum(map(ord, component)) % len(_HARMONICS)]
