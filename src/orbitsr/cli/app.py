@@ -21,6 +21,7 @@ import click
 from rich.console import Console
 
 from orbitsr import __version__
+from orbitsr.cli import errors
 from orbitsr.exceptions import OrbitsrError
 from orbitsr.io.jsonout import dump_json
 
@@ -134,6 +135,8 @@ class _Group(click.Group):
         main_thread = threading.current_thread() is threading.main_thread()
         signals = (signal.SIGTERM, signal.SIGINT) if main_thread else ()
         previous = {sig: signal.signal(sig, _interrupted) for sig in signals}
+        if main_thread and hasattr(signal, "SIGXFSZ"):  # a file-size limit: EFBIG, not death
+            previous[signal.SIGXFSZ] = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
         try:
             return super().invoke(ctx)
         except (click.exceptions.Exit, click.exceptions.Abort, click.ClickException):
@@ -143,8 +146,10 @@ class _Group(click.Group):
             ctx.exit(EXIT_INTERRUPTED)
         except OrbitsrError as exc:
             self._fail(ctx, str(exc))
+        except OSError as exc:  # the file system's faults: one plain line (cli/errors.py)
+            self._fail(ctx, errors.os_error_message(exc))
         except MemoryError:
-            self._fail(ctx, "out of memory: read long runs in windows (orbitsr batch --window S)")
+            self._fail(ctx, errors.memory_error_message(ctx.invoked_subcommand))
         except Exception as exc:
             self._fail(
                 ctx,

@@ -13,6 +13,7 @@ import json
 import logging
 import math
 import os
+import secrets
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -390,9 +391,29 @@ def write_run(
     -------
     Path
         ``path``.
+
+    Raises
+    ------
+    orbitsr.io.atomic.OutputError
+        If ``path`` cannot be written (a full or read-only disk, permissions,
+        a name too long, ...); nothing is left behind.
     """
     target = Path(path)
-    with atomic_path(target) as tmp, h5py.File(tmp, "w", track_order=False) as f:
+    # Built in memory, then written by Python: HDF5 never meets a full disk itself,
+    # where it floods stderr from its destructors and can crash (issue 19 item 9).
+    with atomic_path(target) as tmp:
+        image = _file_image(run, truth)
+        with open(tmp, "wb") as fh:
+            fh.write(image)
+            fh.flush()
+            os.fsync(fh.fileno())
+    return target
+
+
+def _file_image(run: Run, truth: Mapping[str, Any] | None) -> bytes:
+    """The bytes of ``run``'s run file, built by HDF5 in memory."""
+    name = f"orbitsr-{secrets.token_hex(8)}.h5"  # names nothing on disk; unique per write
+    with h5py.File(name, "w", driver="core", backing_store=False, track_order=False) as f:
         f.attrs["format"] = FORMAT
         f.attrs["format_version"] = np.int64(FORMAT_VERSION)
         f.attrs["sample_rate_hz"] = np.float64(run.sample_rate_hz)
@@ -424,7 +445,8 @@ def write_run(
         if truth is not None:
             t = f.create_group("truth")
             t.attrs["json"] = json.dumps(truth, sort_keys=True, default=_json_default)
-    return target
+        f.flush()
+        return bytes(f.id.get_file_image())
 
 
 def read_truth(path: str | os.PathLike[str]) -> dict[str, Any] | None:
