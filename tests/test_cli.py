@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import click
 import pytest
 from click.testing import CliRunner
 
@@ -237,3 +238,71 @@ def test_json_into_a_new_folder_creates_it(tmp_path):
     )
     assert result.exit_code == 0, result.output
     assert json.loads(out.read_text())["schema"] == "orbitsr.inspect/1"
+
+
+RATED_NAMES = [
+    "carrier_1p",
+    "main_shaft_2p",
+    "planet_runout",
+    "sun_2p",
+    "main_shaft_4p",
+    "mesh",
+    "main_shaft_6p",
+    "mesh_sideband_plus_1p",
+    "mesh_sideband_minus_1p",
+    "mesh_sideband_minus_2p",
+]
+
+
+def _whole(name: str, text: str) -> bool:
+    import re
+
+    return re.search(rf"(?<![\w…]){re.escape(name)}(?![\w…])", text) is not None
+
+
+def test_discover_at_80_columns_keeps_every_name_whole_and_answers_first():
+    """Issue 18 items 5 and 8: no 'carri…', two sideband names, the answer on top."""
+    result = CliRunner().invoke(
+        main, ["discover", str(DATASETS / "grc-rated.h5")], env={"COLUMNS": "80"}
+    )
+    assert result.exit_code == 0, result.output
+    out = result.stdout
+    assert "…" not in out
+    assert [n for n in RATED_NAMES if not _whole(n, out)] == []
+    assert not _whole("mesh_sideband", out)  # only the distinct names
+    assert max(len(line) for line in out.splitlines() if "│" in line) <= 80
+    lines = out.splitlines()
+    assert lines[0].startswith(f"{DATASETS / 'grc-rated.h5'}: the sun's orbit")
+    assert lines[1].startswith("z = ") and lines[2].startswith("y = ")
+    assert lines[3].startswith("R² = 0.997")
+    at = {key: out.index(key) for key in ("against the paper's Eqs. 4-5", "Pareto front")}
+    assert at["against the paper's Eqs. 4-5"] < at["Pareto front"]
+    # E_C next to carrier_1p says where it comes from: 53.465 µm / cos 20° = 56.896 µm
+    assert "E_C is the carrier_1p amplitude / cos α" in out
+    assert "53.465 µm / cos 20° = 56.896 µm" in out
+
+
+def test_batch_and_compare_at_80_columns_keep_names_whole(tmp_path):
+    cli = CliRunner()
+    runs = [str(DATASETS / n) for n in ("grc-rated.h5", "grc-flexible-model.h5")]
+    batch = cli.invoke(
+        main, ["batch", *runs, "--window", "30", "--workers", "1"], env={"COLUMNS": "80"}
+    )
+    assert batch.exit_code == 0, batch.output
+    assert "…" not in batch.stdout
+    assert [n for n in RATED_NAMES[:7] if not _whole(n, batch.stdout)] == []
+    assert "grc-flexible-model.h5 #1 (30 s)" in batch.stdout
+    compared = cli.invoke(main, ["compare", *runs], env={"COLUMNS": "80"})
+    assert compared.exit_code == 0, compared.output
+    assert "…" not in compared.stdout
+    assert [n for n in RATED_NAMES[:7] if not _whole(n, compared.stdout)] == []
+
+
+def test_every_option_of_report_and_batch_has_help_text():
+    """Issue 18 item 8: `report --seed` and `batch --engine` had none."""
+    for command in ("report", "batch"):
+        out = CliRunner().invoke(main, [command, "--help"], env={"COLUMNS": "100"}).output
+        for param in main.commands[command].params:
+            if isinstance(param, click.Option):
+                assert param.help, f"{command} {param.opts[0]} has no help text"
+                assert " ".join(param.help.split()[:3]) in " ".join(out.split())

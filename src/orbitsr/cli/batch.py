@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import Any
 
 import click
+from rich import box
 from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
@@ -18,6 +20,7 @@ from orbitsr.cli.app import (
     _write_report,
     main,
 )
+from orbitsr.cli.tables import name_width, too_wide
 from orbitsr.exceptions import OrbitsrError
 from orbitsr.io import open_run, run_length, write_text_atomic
 
@@ -123,23 +126,7 @@ def batch(
     if csv_path is not None:
         write_text_atomic(csv_path, trends.to_csv(index=False))
     con = _console()
-    table = Table(title="component amplitude by window (µm, larger whirl)", title_justify="left")
-    table.add_column("run / window")
-    comps = list(dict.fromkeys(trends["component"])) if len(trends) else []
-    for c in comps[:8]:
-        table.add_column(escape(c), justify="right")
-    for r in result.rows:
-        label = f"{Path(r['run']).name} #{r['window']} ({r['start_s']:g} s)"
-        if r.get("error"):
-            table.add_row(label, *["-"] * len(comps[:8]))
-            continue
-        cells = []
-        for c in comps[:8]:
-            got = r["components"].get(c)
-            amp = None if got is None else max(got["amplitude_m"], got["backward_amplitude_m"])
-            cells.append("" if amp is None else f"{amp * 1e6:.2f}")
-        table.add_row(label, *cells)
-    con.print(table)
+    con.print(_trend_table(result.rows, trends, con))
     con.print(f"{len(result.rows)} tasks in {result.seconds:.1f} s ({result.scheduler})")
     if report_dir is not None:
         first = good[0]
@@ -152,3 +139,40 @@ def batch(
             message = " ".join(f"{r['run']} window {r['window']}: {r['error']}".split())
             click.echo(f"Error: {message}", err=True)
         sys.exit(EXIT_PARTIAL)
+
+
+def _trend_table(rows: list[dict[str, Any]], trends: Any, con: Console) -> Table:
+    """One column per component where that fits; else one cell per window that wraps.
+
+    At 80 columns eight component columns cut every name (``carri…``); the
+    narrow layout lists ``name amplitude`` pairs and wraps between pairs, so
+    names stay whole.
+    """
+    title = "component amplitude by window (µm, larger whirl)"
+    comps = list(dict.fromkeys(trends["component"])) if len(trends) else []
+    labels = [f"{Path(r['run']).name} #{r['window']} ({r['start_s']:g} s)" for r in rows]
+    cells = []
+    for r in rows:
+        got = {}
+        for c in comps:
+            hit = None if r.get("error") else r["components"].get(c)
+            if hit is not None:
+                got[c] = f"{max(hit['amplitude_m'], hit['backward_amplitude_m']) * 1e6:.2f}"
+        cells.append(got)
+    wide = Table(title=title, title_justify="left")
+    wide.add_column("run / window", min_width=name_width(Path(r["run"]).name for r in rows))
+    for c in comps:
+        wide.add_column(escape(c), justify="right", no_wrap=True, min_width=len(c))
+    for label, r, got in zip(labels, rows, cells, strict=True):
+        failed = "failed" if r.get("error") else ""
+        wide.add_row(escape(label), *[got.get(c, failed and "-") for c in comps])
+    if not too_wide(wide, con):
+        return wide
+    narrow = Table(title=title, title_justify="left", box=box.SIMPLE_HEAD, pad_edge=False)
+    narrow.add_column("run / window", min_width=name_width(Path(r["run"]).name for r in rows))
+    # wraps between "name amplitude" pairs, never inside a name
+    narrow.add_column("component amplitude", min_width=name_width(comps) + 8, ratio=1)
+    for label, r, got in zip(labels, rows, cells, strict=True):
+        pairs = ", ".join(f"{c}\u00a0{v}" for c, v in got.items())
+        narrow.add_row(escape(label), "failed" if r.get("error") else escape(pairs))
+    return narrow

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
 import click
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from orbitsr.cli.app import (
@@ -16,6 +18,7 @@ from orbitsr.cli.app import (
     _write_report,
     main,
 )
+from orbitsr.cli.tables import fit, name_width
 from orbitsr.exceptions import OrbitsrError
 from orbitsr.io import open_run, run_length
 
@@ -99,42 +102,102 @@ def discover(
         result = run_discovery(
             loaded, engine=engine, max_terms=max_terms, seed=seed, time_budget_s=budget
         )
-    doc = result.to_dict()
     if json_path is not None:
         result.to_json(json_path)
-    _render_discovery(doc)
+    _render_discovery(result)
     if report_dir is not None:
         _write_report(report_dir, loaded, "discover", discovery=result, seed=seed)
 
 
-def _render_discovery(doc: dict[str, Any]) -> None:
+def _render_discovery(result: Any) -> None:
+    """The answer first (run, equation, R², Eqs. 4-5), then the Pareto front and the terms."""
+    from orbitsr.diagnose.decompose import line_key
+
+    doc = result.to_dict()
     con = _console()
+    a, p, se = doc["analytic"], doc["analytic"]["parameters"], doc["analytic"]["standard_errors"]
+    alpha = result.kinematics.gearbox.pressure_angle_deg
+
+    con.print(f"[bold]{escape(doc['run'])}[/bold]: the sun's orbit ({doc['engine']} engine)")
+    con.print(f"[bold]z[/bold] = {doc['equation']['z']}")
+    con.print(f"[bold]y[/bold] = {doc['equation']['y']}")
+    con.print(
+        f"[bold]R² = {doc['r2']:.4f}[/bold] (z {doc['r2_z']:.4f}, y {doc['r2_y']:.4f}); "
+        f"residual σ = {doc['noise_m'] * 1e6:.3f} µm per channel"
+    )
+
+    paper = Table(title="against the paper's Eqs. 4-5", title_justify="left")
+    paper.add_column("term", no_wrap=True)
+    for col in ("", "µm", "± µm", "", "rad", "± rad"):
+        paper.add_column(col, justify="right" if col else "left", no_wrap=True)
+    paper.add_column("whirl", no_wrap=True)
+    for amp, ph, comp in (
+        ("E_C", "theta_C", "carrier_1p"),
+        ("E_M", "theta_M", "main_shaft_2p"),
+        ("E_S", "theta_S", "sun_2p"),
+    ):
+        if p.get(amp) is None:
+            paper.add_row(comp, amp, "-", "-", ph, "-", "-", "not found")
+            continue
+        paper.add_row(
+            comp,
+            amp,
+            f"{p[amp] * 1e6:.3f}",
+            f"{se[amp] * 1e6:.3f}",
+            ph,
+            f"{p[ph]:+.3f}",
+            f"{se[ph]:.4f}",
+            a["whirl"].get(comp, ""),
+        )
+    con.print(fit(paper, con))
+    if p.get("E_C") is not None:
+        one_p = p["E_C"] * math.cos(math.radians(alpha))
+        con.print(
+            f"E_C is the carrier_1p amplitude / cos α (Eqs. 4-5 write the 1p term E_C cos α; "
+            f"α = {alpha:g}°, the pressure angle): {one_p * 1e6:.3f} µm / cos {alpha:g}° = "
+            f"{p['E_C'] * 1e6:.3f} µm"
+        )
+    con.print(
+        f"matched {', '.join(a['matched']) or '-'}; missing {', '.join(a['missing']) or '-'}; "
+        f"R² of Eqs. 4-5 alone {a['r2']:.4f}; sympy check "
+        + ("passed" if a["sympy_equal"] else "FAILED")
+    )
+
+    fronts = [[line_key(t) for t in e.model.terms] for e in result.front]
+    every = [n for names in fronts for n in names]
     front = Table(title="Pareto front (complexity vs loss)", title_justify="left")
-    for col in ("complexity", "loss m²", "R²", "score", "terms"):
-        front.add_column(col, justify="left" if col == "terms" else "right")
+    for col in ("complexity", "loss m²", "R²", "score"):
+        front.add_column(col, justify="right", no_wrap=True)
+    # wraps between names, never inside one
+    front.add_column("terms", min_width=name_width(every), overflow="fold")
     best = doc["selection"]["pysr_best"]["complexity"]
-    paper = (doc["analytic"]["simplest_above_0_97"] or {}).get("complexity")
-    for e in doc["pareto"]:
+    simplest = (a["simplest_above_0_97"] or {}).get("complexity")
+    for e, names in zip(doc["pareto"], fronts, strict=True):
         marks = ("  [pysr best]" if e["complexity"] == best else "") + (
-            "  [paper: R² ≥ 0.97]" if e["complexity"] == paper else ""
+            "  [paper: R² ≥ 0.97]" if e["complexity"] == simplest else ""
         )
         front.add_row(
             str(e["complexity"]),
             f"{e['loss']:.3e}",
             f"{e['r2']:.4f}",
             f"{e['score']:.3f}",
-            ", ".join(e["components"]) + marks,
+            escape(", ".join(names) + marks),
         )
-    con.print(front)
+    con.print(fit(front, con))
+
+    names = [line_key(t) for t in result.selected.terms]
     terms = Table(title="selected terms (present by the significance test)", title_justify="left")
-    terms.add_column("component", no_wrap=True)
-    for col in ("Hz", "forward µm", "± µm", "phase rad", "backward µm", "ΔR²"):
-        terms.add_column(col, justify="right")
-    for t in doc["terms"]:
-        name = t["component"]
+    terms.add_column("component", no_wrap=True, min_width=name_width(names))
+    for col in ("Hz", "fwd µm", "± µm", "phase", "bwd µm", "ΔR²"):
+        terms.add_column(col, justify="right", no_wrap=True)
+    nearest = []
+    for name, t in zip(names, doc["terms"], strict=True):
         if "nearest" in t:
             near = t["nearest"]
-            name += f" (nearest {near['component']}, {near['difference_hz']:+.3f} Hz)"
+            nearest.append(
+                f"{name} at {t['frequency_hz']:.4f} Hz: nearest source {near['component']} "
+                f"({near['difference_hz']:+.3f} Hz), locked to {t['locked_to']}"
+            )
         terms.add_row(
             name,
             f"{t['frequency_hz']:.4f}",
@@ -144,27 +207,10 @@ def _render_discovery(doc: dict[str, Any]) -> None:
             f"{t['backward_amplitude_m'] * 1e6:.3f}",
             f"{t['r2_drop']:.2e}",
         )
-    con.print(terms)
-    con.print(f"[bold]z[/bold] = {doc['equation']['z']}")
-    con.print(f"[bold]y[/bold] = {doc['equation']['y']}")
-    con.print(
-        f"R² = {doc['r2']:.4f} (z {doc['r2_z']:.4f}, y {doc['r2_y']:.4f}); "
-        f"residual σ = {doc['noise_m'] * 1e6:.3f} µm per channel"
-    )
-    a = doc["analytic"]
-    p = a["parameters"]
-    parts = []
-    for amp, ph in (("E_C", "theta_C"), ("E_M", "theta_M"), ("E_S", "theta_S")):
-        if p.get(amp) is not None:
-            parts.append(f"{amp} = {p[amp] * 1e6:.3f} µm, {ph} = {p[ph]:+.3f} rad")
-    con.print("Eqs. 4-5: " + ("; ".join(parts) or "none of the paper's terms found"))
-    con.print(
-        f"  matched {', '.join(a['matched']) or '-'}; missing {', '.join(a['missing']) or '-'}; "
-        f"R² of Eqs. 4-5 alone {a['r2']:.4f}; sympy check "
-        + ("passed" if a["sympy_equal"] else "FAILED")
-    )
-    if a["whirl"]:
-        con.print("  whirl: " + ", ".join(f"{k} {v}" for k, v in a["whirl"].items()))
+    con.print(fit(terms, con))
+    con.print("fwd, bwd: forward and backward whirl amplitude; phase of the forward whirl, rad")
+    for line in nearest:
+        con.print(f"  {line}")
     for note in doc["notes"]:
         con.print(f"note: {note}")
     con.print(f"[dim]{doc['engine']} engine, {doc['seconds']:.2f} s[/dim]")
