@@ -58,6 +58,7 @@ def test_every_section_is_rendered(full_report):
         if s.name not in ("gap", "batch"):  # tests/test_gap.py, tests/test_batch.py
             assert f'<section id="{s.name}">' in html, s.name
     assert "<math" in html  # the equation is typeset, no script needed
+    assert re.search(r"E_C is the carrier_1p amplitude / cos α .*= 56\.\d{3} µm", html)
     assert html.count("<svg") >= 10
 
 

@@ -141,8 +141,15 @@ def _summary(inp: ReportInputs) -> dict[str, Any] | None:
                 "whirl": a["whirl"].get(comp, "not found"),
             }
         )
+    alpha = inp.run.gearbox.pressure_angle_deg
+    e_c = p.get("E_C")
     return {
         "doc": doc,
+        # E_C (Eqs. 4-5 write E_C cos α) reads larger than carrier_1p's amplitude: say why
+        "e_c_note": None
+        if e_c is None
+        else f"E_C is the carrier_1p amplitude / cos α (α = {alpha:g}°, the pressure angle): "
+        f"{e_c * np.cos(np.radians(alpha)) * 1e6:.3f} µm / cos {alpha:g}° = {e_c * 1e6:.3f} µm.",
         "equation_z": mathml("z_µm", z, scale=1e6),
         "equation_y": mathml("y_µm", y, scale=1e6),
         "paper": paper_equations(),
