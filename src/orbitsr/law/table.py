@@ -38,6 +38,7 @@ MIN_RUNS = 3
 PRESENT_Z = 5.0  # a component is tabulated where it stands this many SE clear in some run
 PRESENT_M = 5e-8
 VARYING = 1e-3  # relative spread below which a variable is constant across the runs
+FOLLOWS = 0.98  # |correlation| above which a variable adds nothing to one chosen before
 
 
 @dataclass(frozen=True)
@@ -144,10 +145,24 @@ def _choose_variables(
             continue
         arr = np.array(column, float)
         spread = np.ptp(arr) / max(np.max(np.abs(arr)), 1e-12)
-        if spread > VARYING:
-            chosen[name] = arr
-        else:
+        if spread <= VARYING:
             notes.append(f"{name} is {arr[0]:.4g} in every run: not a variable of the laws")
+            continue
+        # a variable that follows one already chosen (the rotor moment follows the
+        # non-torque load) adds a dimension to search but nothing a law could tell apart
+        follows = [
+            (other, r)
+            for other, x in chosen.items()
+            if abs(r := float(np.corrcoef(x, arr)[0, 1])) > FOLLOWS
+        ]
+        if follows:
+            other, r = follows[0]
+            notes.append(
+                f"{name} follows {other} across the runs (r = {r:.4f}): left out; name it in "
+                "--vars to use it instead"
+            )
+            continue
+        chosen[name] = arr
     if not chosen:
         raise LawError(
             "no operating variable varies across the runs (load, torque, speed and moment "

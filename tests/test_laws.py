@@ -1,0 +1,238 @@
+"""Laws across runs: known laws recovered in form and constants, on data orbitsr
+did not make (tests/independent/lawgen.py) and on both stage models."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import sympy as sp
+from click.testing import CliRunner
+
+import orbitsr
+from orbitsr import sim
+from orbitsr.cli import main
+from orbitsr.exceptions import LawError
+from orbitsr.law.fit import fit_form
+from orbitsr.law.forms import enumerate_forms
+
+sys.path.insert(0, str(Path(__file__).parent / "independent"))
+import lawgen  # noqa: E402  (the orbitsr-free generator)
+
+F, T = sp.symbols("non_torque_load_kN torque_kNm", real=True)
+HELD_TOL_M = 0.6e-6  # 2 µm AR(1) noise, 120 s runs: amplitude SE ≈ 0.05 µm; the law is
+# extrapolated 50 % beyond the fitted range, where a constant's SE grows ~3x: 0.6 µm is
+# ~4 LOO errors of the fitted laws
+
+
+@pytest.fixture(scope="module")
+def cases(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list[Path]]:
+    out = {}
+    for name in ("constant", "linear", "phasor_sum", "quadratic", "saturating", "two_variables"):
+        folder = tmp_path_factory.mktemp(name)
+        out[name] = lawgen.make_runs(name, folder, n_runs=8, seconds=120, seed=1)
+    return out
+
+
+def _fit(files: list[Path], component: str) -> tuple[orbitsr.law.Laws, orbitsr.law.Law]:
+    fitted = [f for f in files if "heldout" not in f.name]
+    result = orbitsr.laws(fitted, components=[component])
+    return result, result.law(component)
+
+
+def _heldout(files: list[Path]) -> tuple[dict[str, float], float]:
+    truth = json.loads(files[-1].with_suffix(".truth.json").read_text())
+    assert "heldout" in files[-1].name
+    return truth["operating_point"], truth["law"]["amplitude_m"]
+
+
+def _check_heldout(result: orbitsr.law.Laws, component: str, files: list[Path]) -> None:
+    op, true_amp = _heldout(files)
+    pred = result.predict(component, **{v: op[v] for v in result.variables})
+    assert abs(pred - true_amp) < HELD_TOL_M, (pred, true_amp)
+
+
+def test_constant_law_is_a_constant(cases: dict[str, list[Path]]) -> None:
+    case = lawgen.LAWS["constant"]
+    result, law = _fit(cases["constant"], case.target)
+    expr = law.selected.expression
+    assert expr.free_symbols == set()
+    assert float(expr) == pytest.approx(4.5e-5, abs=0.15e-6)
+    _check_heldout(result, case.target, cases["constant"])
+
+
+def test_linear_law_is_linear_with_its_constants(cases: dict[str, list[Path]]) -> None:
+    case = lawgen.LAWS["linear"]
+    result, law = _fit(cases["linear"], case.target)
+    poly = sp.Poly(law.selected.expression, F)
+    assert poly.degree() == 1
+    slope, intercept = (float(c) for c in poly.all_coeffs())
+    assert intercept == pytest.approx(2e-5, abs=0.15e-6)
+    assert slope == pytest.approx(5e-8, rel=0.03)
+    _check_heldout(result, case.target, cases["linear"])
+
+
+def test_phasor_sum_is_the_square_root_of_a_quadratic(cases: dict[str, list[Path]]) -> None:
+    case = lawgen.LAWS["phasor_sum"]
+    result, law = _fit(cases["phasor_sum"], case.target)
+    sel = law.selected
+    assert sel.quantity == "phasor"
+    inner = sel.expression**2
+    c2, c1, c0 = (float(c) for c in sp.Poly(sp.expand(inner), F).all_coeffs())
+    # |A + B F|², A = 40 µm∠0.6, B = 0.12 µm/kN∠2.6
+    assert c0 == pytest.approx(1.6e-9, rel=0.01)
+    assert c1 == pytest.approx(-3.99500963085e-12, rel=0.03)
+    assert c2 == pytest.approx(1.44e-14, rel=0.03)
+    _check_heldout(result, case.target, cases["phasor_sum"])
+
+
+def test_quadratic_law_has_no_linear_term(cases: dict[str, list[Path]]) -> None:
+    case = lawgen.LAWS["quadratic"]
+    result, law = _fit(cases["quadratic"], case.target)
+    poly = sp.Poly(sp.expand(law.selected.expression), F)
+    assert poly.degree() == 2
+    coeffs = dict(zip(poly.monoms(), (float(c) for c in poly.coeffs()), strict=True))
+    assert coeffs.get((1,), 0.0) * 200 == pytest.approx(0.0, abs=0.2e-6)  # < 0.2 µm at ±200 kN
+    assert coeffs[(2,)] == pytest.approx(5e-10, rel=0.05)
+    assert coeffs[(0,)] == pytest.approx(8e-6, abs=0.2e-6)
+    _check_heldout(result, case.target, cases["quadratic"])
+
+
+def test_saturating_law_is_rational_with_its_constants(cases: dict[str, list[Path]]) -> None:
+    case = lawgen.LAWS["saturating"]
+    result, law = _fit(cases["saturating"], case.target)
+    num, den = sp.fraction(sp.together(law.selected.expression))
+    assert sp.Poly(num, T).degree() == 1 and sp.Poly(den, T).degree() == 1
+    # a·T/(T + b): the pole at −b and the asymptote a
+    pole = float(sp.solve(den, T)[0])
+    asymptote = float(sp.limit(law.selected.expression, T, sp.oo))
+    assert pole == pytest.approx(-150, rel=0.15)
+    assert asymptote == pytest.approx(3e-5, rel=0.05)
+    _check_heldout(result, case.target, cases["saturating"])
+
+
+def test_two_variable_law_is_a_plane(cases: dict[str, list[Path]]) -> None:
+    case = lawgen.LAWS["two_variables"]
+    result, law = _fit(cases["two_variables"], case.target)
+    assert set(result.variables) == {"non_torque_load_kN", "torque_kNm"}
+    poly = sp.Poly(sp.expand(law.selected.expression), F, T)
+    assert poly.total_degree() == 1
+    assert float(poly.coeff_monomial(T)) == pytest.approx(8e-8, rel=0.05)
+    assert float(poly.coeff_monomial(F)) == pytest.approx(3e-8, rel=0.05)
+    _check_heldout(result, case.target, cases["two_variables"])
+
+
+def test_front_members_carry_leave_one_out_errors(cases: dict[str, list[Path]]) -> None:
+    result, law = _fit(cases["linear"], lawgen.LAWS["linear"].target)
+    df = law.equations("amplitude_m")
+    assert list(df["complexity"]) == sorted(df["complexity"])
+    assert (np.diff(df["loss"]) < 0).all()  # a front: each member lowers the loss
+    sel = law.selected
+    # the selected law's LOO error is at the noise level; the constant's is the spread
+    const = df[df["complexity"] == 1].iloc[0]
+    assert sel.loo_rmse_m < 0.2e-6 < const["loo_rmse_m"]
+    assert result.latex(law.component).startswith(("5", "2", "0"))
+
+
+def test_enumeration_holds_each_family_once() -> None:
+    forms = enumerate_forms(1, 7, 4)
+    shapes = [str(f.sympy(["x"])) for f in forms]
+    # sympy (x real) reads (x/√x)² as x; they differ for x < 0, where √x is undefined:
+    # the only shapes printed twice are such pairs
+    for shape in {s for s in shapes if shapes.count(s) > 1}:
+        trees = [repr(f.tree) for f, s in zip(forms, shapes, strict=True) if s == shape]
+        assert sum("sqrt" in tr or "abs" in tr for tr in trees) >= len(trees) - 1, shape
+    assert {"c0", "c0*x", "c0 + c1*x", "c0 + c1/(c2 + x)", "c0 + c1*x**2"} <= set(shapes)
+    # exp only of a scaled argument; no c·(c·x), no x/c
+    assert "c0*exp(x)" not in shapes and "c0*c1*x" not in shapes and "x/c0" not in shapes
+
+
+def test_inner_constant_is_found_globally() -> None:
+    # a pole far from any start Levenberg-Marquardt would take: T/(T + 1500)
+    t = np.linspace(100, 400, 9)
+    y = 30 * t / (t + 1500)
+    form = next(f for f in enumerate_forms(1, 7, 3) if str(f.sympy(["x"])) == "c0*x/(c1 + x)")
+    fitted = fit_form(form, t[:, None], y, np.ones_like(t))
+    assert fitted is not None and fitted.theta == pytest.approx(1500, rel=1e-3)
+
+
+def _table2_runs(fidelity: str, loads: list[float], seconds: float) -> list[orbitsr.Run]:
+    base = sim.load_case("grc-rated")
+    runs = []
+    for i, load in enumerate(loads):
+        op = dataclasses.replace(base.operating, non_torque_load_kN=load)
+        case = dataclasses.replace(base, operating=op)
+        runs.append(sim.simulate(case, fidelity=fidelity, seconds=seconds, seed=i).run)
+    return runs
+
+
+def test_quasi_static_table2_laws_predict_an_untested_load() -> None:
+    loads = [-200.0, -100.0, 0.0, 100.0, 200.0]
+    # the model's rotor moment varies too (its magnitude, not monotone in the load): the
+    # laws are sought in the load, the variable Table 2 varies
+    runs = _table2_runs("quasi-static", loads, 120.0)
+    result = orbitsr.laws(runs, variables=["non_torque_load_kN"])
+    held = _table2_runs("quasi-static", [150.0], 120.0)
+    truth = orbitsr.law.law_table([*runs, *held], variables=["non_torque_load_kN"])
+    assert result.variables == ["non_torque_load_kN"]
+    checked = 0
+    for law in result.laws:
+        if law.selected is None:
+            continue
+        measured = truth.component(law.component).amplitude_m[-1]
+        pred = result.predict(law.component, non_torque_load_kN=150.0)
+        assert abs(pred - measured) < max(4 * law.selected.loo_rmse_m, 0.3e-6), law.component
+        checked += 1
+    assert checked >= 3
+    # the paper's 2p grows with the load either way (Table 2): a law that is not a constant
+    two_p = result.law("main_shaft_2p").selected.expression
+    assert F in two_p.free_symbols
+
+
+@pytest.mark.slow
+def test_dynamic_model_laws_predict_an_untested_load() -> None:
+    loads = [-200.0, -100.0, 0.0, 100.0, 200.0]
+    runs = _table2_runs("dynamic", [*loads, 150.0], 60.0)
+    var = ["non_torque_load_kN"]
+    result = orbitsr.laws(runs[:-1], variables=var, components=["main_shaft_2p"])
+    held = orbitsr.law.law_table(runs, variables=var)
+    law = result.law("main_shaft_2p")
+    pred = result.predict("main_shaft_2p", non_torque_load_kN=150.0)
+    measured = held.component("main_shaft_2p").amplitude_m[-1]
+    assert abs(pred - measured) < max(4 * law.selected.loo_rmse_m, 0.3e-6)
+
+
+def test_cli_writes_the_laws_and_refuses_bad_input(
+    cases: dict[str, list[Path]], tmp_path: Path
+) -> None:
+    runs = [str(f) for f in cases["linear"] if "heldout" not in f.name]
+    out = tmp_path / "laws.json"
+    res = CliRunner().invoke(
+        main, ["laws", *runs, "--component", "main_shaft_2p", "--json", str(out), "--all"]
+    )
+    assert res.exit_code == 0, res.output
+    doc = json.loads(out.read_text())
+    assert doc["schema"] == "orbitsr.laws/1"
+    law = doc["laws"][0]
+    assert law["component"] == "main_shaft_2p" and law["whirl"] == "backward"
+    assert sp.Poly(sp.sympify(law["expression"]), sp.Symbol("non_torque_load_kN")).degree() == 1
+    assert all(math.isfinite(m["loss"]) for m in law["pareto"])
+    assert "main_shaft_2p" in res.output and "leave-one-run-out" in res.output
+
+    res = CliRunner().invoke(main, ["laws", *runs[:2]])
+    assert res.exit_code == 2 and "at least 3 runs" in res.output
+    res = CliRunner().invoke(main, ["laws", *runs, "--vars", "non_torque_load"])
+    assert res.exit_code == 2 and "Did you mean 'non_torque_load_kN'?" in res.output
+    res = CliRunner().invoke(main, ["laws", *runs, "--component", "main_shft_2p"])
+    assert res.exit_code == 2 and "Did you mean 'main_shaft_2p'?" in res.output
+
+
+def test_runs_at_one_operating_point_are_refused(cases: dict[str, list[Path]]) -> None:
+    one = cases["constant"][0]
+    with pytest.raises(LawError, match="no operating variable varies"):
+        orbitsr.laws([one, one, one])
