@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
+import os
+import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
@@ -417,3 +421,177 @@ def test_suggest_on_a_csv_with_hostile_headers_round_trips(tmp_path):
     result = cli.invoke(main, ["convert", str(source), "--map", str(map_path), "-o", str(out)])
     assert result.exit_code == 0, result.output
     np.testing.assert_allclose(open_run(out).sun_z, 1e-6 * np.cos(t), atol=1e-15)
+
+
+# -- what convert refuses (issue 19 items 12-14) --------------------------------------------
+
+MAP_HEAD = """[run]
+time = "time"
+{run}
+[gearbox]
+ring_teeth = 99
+planet_teeth = 39
+sun_teeth = 21
+n_planets = {n_planets}
+pressure_angle_deg = 20.0
+[channels]
+"/sun/y" = {{ column = "y", units = "um"{scale} }}
+"/sun/z" = {{ column = "z", units = "um" }}
+"/speed/main_shaft" = {{ column = "rpm", units = "rpm" }}
+"""
+
+
+def _rig(tmp_path, y_cells=None, n=400) -> Path:
+    """A small rig CSV; ``y_cells`` replaces cells of column y: {row: raw text}."""
+    t = np.arange(n) / 100.0
+    rows = ["time,y,z,rpm"]
+    for k in range(n):
+        y = (y_cells or {}).get(k, f"{50 * np.sin(t[k]):.6f}")
+        rows.append(f"{t[k]:.2f},{y},{50 * np.cos(t[k]):.6f},22.1")
+    path = tmp_path / "rig.csv"
+    path.write_bytes(("\n".join(rows) + "\n").encode("utf-8"))
+    return path
+
+
+def _convert(tmp_path, source, run="", n_planets="3", scale="", extra=()):
+    map_path = tmp_path / "rig.map.toml"
+    map_path.write_text(MAP_HEAD.format(run=run, n_planets=n_planets, scale=scale))
+    out = tmp_path / "rig.h5"
+    digest = {p: hashlib.sha256(p.read_bytes()).hexdigest() for p in (source, map_path)}
+    result = CliRunner().invoke(
+        main, ["convert", str(source), "--map", str(map_path), "-o", str(out), *extra]
+    )
+    assert digest == {p: hashlib.sha256(p.read_bytes()).hexdigest() for p in digest}
+    return result, out
+
+
+def _refused(result, out, *words):
+    assert result.exit_code == 2, result.output
+    lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("Error: "), result.stderr
+    assert "unexpected" not in lines[0]
+    for word in words:
+        assert word in lines[0], (word, lines[0])
+    assert not out.exists()
+    assert not list(out.parent.glob(".*.part"))
+    return lines[0]
+
+
+@pytest.mark.parametrize(
+    ("cells", "shown"),
+    [
+        ({7: "abc"}, "'abc'"),
+        ({7: '"1,5"', 9: "x"}, "'1,5'"),
+        ({7: "\x00"}, "'\\x00'"),
+        ({7: "1.5.3", 100: "--", 200: "12abc"}, "'1.5.3'"),
+    ],
+)
+def test_non_numeric_cells_are_refused_naming_the_column_count_and_first_row(
+    tmp_path, cells, shown
+):
+    result, out = _convert(tmp_path, _rig(tmp_path, cells))
+    line = _refused(result, out, "rig.csv", "column 'y'", "data row 8", shown)
+    assert f"{len(cells)} cell" in line
+    if "1,5" in shown:
+        assert "decimal comma" in line
+    assert "rig.h5" not in line  # the output is not to blame
+
+
+def test_empty_and_nan_cells_are_dropouts(tmp_path):
+    result, out = _convert(tmp_path, _rig(tmp_path, {7: "", 8: "NaN", 9: "nan"}))
+    assert result.exit_code == 0, result.output
+    assert open_run(out).dropout_counts["/sun/y"] == 3
+
+
+def test_an_infinite_cell_blames_the_source_not_the_output(tmp_path):
+    result, out = _convert(tmp_path, _rig(tmp_path, {7: "inf"}))
+    line = _refused(result, out, "rig.csv", "/sun/y", "column 'y'")
+    assert "rig.h5" not in line
+
+
+@pytest.mark.parametrize(
+    ("run", "scale", "words"),
+    [
+        ("", ", scale = nan", ["scale = nan", "finite"]),
+        ("", ", scale = inf", ["scale = inf", "finite"]),
+        ("", ", scale = 0", ["scale = 0", "other than 0"]),
+        ("", ', scale = "1000"', ["scale = '1000'", "a string", "expected a number"]),
+        ("test_case = 5", "", ["test_case = 5", "an integer", 'test_case = "5"']),
+        ("description = [1, 2]", "", ["description", "expected a string"]),
+        ("source = 3.5", "", ["source = 3.5", "expected a string"]),
+        ('source = "measurd"', "", ["source = 'measurd'", "Did you mean 'measured'"]),
+        ("sample_rate_hz = nan", "", ["sample_rate_hz = nan", "finite"]),
+        ("non_torque_load_kN = inf", "", ["non_torque_load_kN = inf", "finite"]),
+        ('time_units = "us"\ntime_units2 = 1', "", ["unknown key 'time_units2'"]),
+    ],
+)
+def test_map_values_of_the_wrong_kind_are_refused(tmp_path, run, scale, words):
+    result, out = _convert(tmp_path, _rig(tmp_path), run=run, scale=scale)
+    line = _refused(result, out, "map", *words)
+    assert "rig.h5" not in line
+
+
+def test_a_string_test_case_is_written_and_read_back(tmp_path):
+    result, out = _convert(tmp_path, _rig(tmp_path), run='test_case = "5"')
+    assert result.exit_code == 0, result.output
+    assert open_run(out).test_case == "5"
+
+
+def test_time_units_us_is_read(tmp_path):
+    source = _rig(tmp_path)
+    text = source.read_text().splitlines()
+    body = [f"{float(r.split(',')[0]) * 1e6:.0f}," + r.split(",", 1)[1] for r in text[1:]]
+    source.write_text("\n".join([text[0], *body]) + "\n")
+    result, out = _convert(tmp_path, source, run='time_units = "us"')
+    assert result.exit_code == 0, result.output
+    assert open_run(out).sample_rate_hz == 100.0
+
+
+@pytest.mark.parametrize(
+    ("n_planets", "words"),
+    [
+        ("100000000", ["n_planets = 100000000", "range 1 to 24"]),
+        ("1e8", ["n_planets = 100000000.0", "a float", "expected an integer"]),
+        ("0", ["n_planets = 0", "range 1 to 24"]),
+        ("true", ["n_planets = True", "a boolean"]),
+    ],
+)
+def test_absurd_gearbox_values_are_refused_at_once(tmp_path, n_planets, words):
+    import time
+
+    start = time.monotonic()
+    result, out = _convert(tmp_path, _rig(tmp_path), n_planets=n_planets)
+    _refused(result, out, "map [gearbox]", *words)
+    assert time.monotonic() - start < 5
+
+
+def test_a_resample_rate_that_would_make_a_huge_grid_is_refused(tmp_path):
+    result, out = _convert(tmp_path, _rig(tmp_path), extra=("--resample", "1e9"))
+    _refused(result, out, "rig.csv", "at most 10 per row", "--resample")
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="POSIX FIFOs")
+@pytest.mark.parametrize("which", ["source", "map"])
+def test_a_fifo_is_refused_at_once_never_read(tmp_path, which):
+    """A FIFO with no writer blocks whoever opens it: run in a subprocess with a timeout."""
+    source = _rig(tmp_path)
+    map_path = tmp_path / "m.toml"
+    map_path.write_text(MAP_HEAD.format(run="", n_planets=3, scale=""))
+    fifo = tmp_path / ("pipe.csv" if which == "source" else "pipe.toml")
+    os.mkfifo(fifo)
+    args = [str(fifo), "--suggest"] if which == "source" else [str(source), "--map", str(fifo)]
+    out = subprocess.run(
+        [sys.executable, "-m", "orbitsr.cli", "convert", *args, "-o", str(tmp_path / "o.h5")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 2, out.stderr
+    assert out.stderr.strip() == (
+        f"Error: {fifo}: is a FIFO (named pipe), not a regular file: "
+        + (
+            "convert reads a CSV, .mat or .tdms file (save the stream to a file first)"
+            if which == "source"
+            else "expected a TOML map file"
+        )
+    )

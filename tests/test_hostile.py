@@ -297,3 +297,105 @@ def test_any_file_the_contract_allows_loads_to_the_same_physical_values(tmp_path
         run["/planet_bearing/tangential"], cast(gauges) * bearing_factor, rtol=rtol
     )
     assert run.source == "measured" and run.n_samples == n
+
+
+# -- files that are not what they claim (issue 19 items 12-14) -------------------------------
+
+
+def _cli_subprocess(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "orbitsr.cli", *args], capture_output=True, text=True, timeout=60
+    )
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="POSIX FIFOs")
+def test_a_fifo_as_a_run_file_is_refused_at_once(tmp_path):
+    fifo = tmp_path / "pipe.h5"
+    os.mkfifo(fifo)
+    for command in ("inspect", "discover"):
+        out = _cli_subprocess(command, str(fifo))  # a blocking open would time out
+        assert out.returncode == 2, out.stderr
+        assert out.stderr.strip() == (
+            f"Error: {fifo}: is a FIFO (named pipe), not a regular file: expected a run file"
+        )
+
+
+@pytest.mark.skipif(not Path("/dev/zero").exists(), reason="needs /dev/zero")
+def test_dev_zero_is_a_device_not_an_empty_file():
+    out = _cli_subprocess("inspect", "/dev/zero")
+    assert out.returncode == 2
+    assert "a character device, not a regular file" in out.stderr
+    assert "empty" not in out.stderr
+
+
+def _gearbox_file(path: Path, edit) -> Path:
+    from tests.conftest import write_raw
+
+    return write_raw(path, edit)
+
+
+def test_a_virtual_dataset_whose_source_is_missing_is_refused_not_read_as_zeros(tmp_path):
+    source = tmp_path / "sun_y_source.h5"
+    with h5py.File(source, "w") as f:
+        f["y"] = 1e-5 * np.sin(np.arange(200) / 10)
+
+    def virtual(f):
+        del f["sun/y"]
+        layout = h5py.VirtualLayout(shape=(200,), dtype="f8")
+        layout[:] = h5py.VirtualSource(source.name, "y", shape=(200,))
+        f.create_virtual_dataset("sun/y", layout, fillvalue=0.0)
+
+    path = _gearbox_file(tmp_path / "vds.h5", virtual)
+    np.testing.assert_allclose(open_run(path).sun_y, 1e-5 * np.sin(np.arange(200) / 10))
+    source.unlink()
+    with pytest.raises(RunFileError, match=r"source file 'sun_y_source\.h5' does not exist"):
+        open_run(path)
+    result = CliRunner().invoke(main, ["inspect", str(path)])
+    assert_clean_failure(result)
+    assert "/sun/y is a virtual dataset" in result.stderr
+
+
+def test_a_missing_external_file_is_named(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # HDF5 makes an external file relative to the working folder
+
+    def external(f):
+        del f["sun/z"]
+        f.create_dataset("sun/z", shape=(200,), dtype="f8", external=[("z.bin", 0, 1600)])
+        f["sun/z"][:] = np.zeros(200)
+
+    path = _gearbox_file(tmp_path / "ext.h5", external)
+    (path.parent / "z.bin").unlink()
+    result = CliRunner().invoke(main, ["inspect", str(path)])
+    assert_clean_failure(result)
+    assert "external file 'z.bin', which does not exist" in result.stderr
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [("n_planets", 10**8), ("sun_teeth", 10**6), ("n_planets", 0)],
+)
+def test_an_absurd_gearbox_in_a_run_file_is_refused_with_the_range(tmp_path, key, value):
+    import time
+
+    path = _gearbox_file(tmp_path / "g.h5", lambda f: f["gearbox"].attrs.__setitem__(key, value))
+    start = time.monotonic()
+    result = CliRunner().invoke(main, ["inspect", str(path)])
+    assert_clean_failure(result)
+    assert f"{key} = {value} is outside the accepted range" in result.stderr
+    assert time.monotonic() - start < 5
+
+
+def test_a_file_open_for_writing_is_called_locked_not_corrupt(tmp_path):
+    path = tmp_path / "busy.h5"
+    writer = h5py.File(path, "w")  # HDF5 locks a file it writes
+    try:
+        writer["x"] = np.zeros(3)
+        writer.flush()
+        out = _cli_subprocess("inspect", str(path))
+    finally:
+        writer.close()
+    if "corrupt" in out.stderr and os.environ.get("HDF5_USE_FILE_LOCKING") == "FALSE":
+        pytest.skip("file locking is switched off here")
+    assert out.returncode == 2
+    assert "is locked: another program has it open for writing" in out.stderr
+    assert "corrupt" not in out.stderr

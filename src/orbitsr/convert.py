@@ -33,9 +33,10 @@ from typing import Any
 
 import numpy as np
 
-from orbitsr.exceptions import did_you_mean
+from orbitsr.exceptions import GearboxError, RunFileError, did_you_mean
+from orbitsr.io.limits import gearbox_problem, not_a_regular_file
 from orbitsr.io.sources import ConvertError, SourceTable, open_source
-from orbitsr.run import CHANNELS, Gearbox, Run
+from orbitsr.run import CHANNELS, SOURCES, Gearbox, Run
 from orbitsr.units import QUANTITIES
 
 __all__ = ["ConvertError", "convert", "load_map", "suggest_map"]
@@ -52,17 +53,129 @@ _RUN_KEYS = {
     "description",
 }
 _CHANNEL_KEYS = {"column", "columns", "units", "scale", "shape"}
+_TIME_FACTORS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "min": 60.0}
+# a uniform grid has at most this many samples per row of the source (--resample, gaps)
+MAX_GRID_FACTOR = 10
 
 
 def load_map(path: str | Path) -> dict[str, Any]:
     """Read a map file (TOML)."""
     p = Path(path)
+    kind = not_a_regular_file(p)
+    if kind:
+        raise ConvertError(f"{p}: is {kind}, not a regular file: expected a TOML map file")
     try:
         return tomllib.loads(p.read_text(encoding="utf-8"))
     except OSError as exc:
         raise ConvertError(f"{p}: cannot be read ({exc.strerror or exc})") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ConvertError(f"{p}: is not valid TOML ({exc})") from exc
+
+
+def _kind(value: Any) -> str:
+    """The TOML name of ``value``'s type, for messages."""
+    names = {bool: "a boolean", int: "an integer", float: "a float", str: "a string"}
+    return names.get(type(value), "a table" if isinstance(value, dict) else "an array")
+
+
+def _text(where: str, value: Any) -> str:
+    if not isinstance(value, str):
+        raise ConvertError(
+            f"map {where} = {value!r} is {_kind(value)}: expected a string; write it in "
+            f'quotes ({where.split()[-1]} = "{value}")'
+        )
+    return value
+
+
+def _number(where: str, value: Any, *, positive: bool = False, nonzero: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConvertError(f"map {where} = {value!r} is {_kind(value)}: expected a number")
+    number = float(value)
+    if not math.isfinite(number):
+        raise ConvertError(f"map {where} = {value!r}: expected a finite number")
+    if positive and number <= 0:
+        raise ConvertError(f"map {where} = {value!r}: expected a number > 0")
+    if nonzero and number == 0:
+        raise ConvertError(
+            f"map {where} = {value!r}: a scale of 0 erases the channel; expected a number "
+            "other than 0 (leave scale out for 1)"
+        )
+    return number
+
+
+def _table(where: str, value: Any) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise ConvertError(f"map {where} is {_kind(value)} ({value!r}): expected a table")
+    return value
+
+
+def _check_run(run_attrs: dict[str, Any]) -> None:
+    """Refuse [run] values of the wrong type, before any reading (issue 19 item 12)."""
+    for key in ("time", "time_units", "source", "test_case", "description"):
+        if key in run_attrs:
+            _text(f"[run] {key}", run_attrs[key])
+    if "source" in run_attrs and run_attrs["source"] not in SOURCES:
+        raise ConvertError(
+            f"map [run] source = {run_attrs['source']!r}: expected one of "
+            f"{', '.join(SOURCES)}." + did_you_mean(run_attrs["source"], SOURCES)
+        )
+    unit = run_attrs.get("time_units", "s")
+    if unit not in _TIME_FACTORS:
+        # never a silent factor of 1000 (units.py's rule)
+        raise ConvertError(
+            f"map: time_units = {unit!r} is not a time unit orbitsr knows: use one of "
+            f"{', '.join(_TIME_FACTORS)}." + did_you_mean(str(unit), _TIME_FACTORS)
+        )
+    if "sample_rate_hz" in run_attrs:
+        _number("[run] sample_rate_hz", run_attrs["sample_rate_hz"], positive=True)
+    if "non_torque_load_kN" in run_attrs:
+        _number("[run] non_torque_load_kN", run_attrs["non_torque_load_kN"])
+
+
+def _gearbox(spec: dict[str, Any]) -> Gearbox:
+    """The map's [gearbox], its integers checked and bounded before Gearbox sees them."""
+    for key in ("ring_teeth", "planet_teeth", "sun_teeth", "n_planets"):
+        value = spec.get(key)
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int)):
+            raise ConvertError(
+                f"map [gearbox] {key} = {value!r} is {_kind(value)}: expected an integer"
+            )
+    too_far = gearbox_problem(spec)
+    if too_far:
+        raise ConvertError(f"map [gearbox] {too_far}")
+    if "pressure_angle_deg" in spec:
+        _number("[gearbox] pressure_angle_deg", spec["pressure_angle_deg"])
+    try:
+        return Gearbox(**spec)
+    except (TypeError, GearboxError) as exc:
+        raise ConvertError(f"map [gearbox]: {exc}") from exc
+
+
+def _check_channel(path: str, spec: dict[str, Any]) -> None:
+    where = f"[channels] '{path}'"
+    if "column" in spec:
+        _text(f"{where} column", spec["column"])
+    if "columns" in spec:
+        cols = spec["columns"]
+        if not isinstance(cols, list) or not cols:
+            raise ConvertError(f"map {where} columns = {cols!r}: expected a list of names")
+        for c in cols:
+            _text(f"{where} columns", c)
+    if "units" in spec:
+        _text(f"{where} units", spec["units"])
+    if "scale" in spec:
+        _number(f"{where} scale", spec["scale"], nonzero=True)
+    if "shape" in spec:
+        shape = spec["shape"]
+        if not (
+            isinstance(shape, list)
+            and shape
+            and all(isinstance(k, int) and not isinstance(k, bool) and k > 0 for k in shape)
+        ):
+            raise ConvertError(
+                f"map {where} shape = {shape!r}: expected positive integers, "
+                "[n_planets, n_rows, n_gauges]"
+            )
 
 
 def _check_keys(where: str, got: dict[str, Any], allowed: set[str]) -> None:
@@ -125,19 +238,16 @@ def convert(
     -------
     (Run, notes)
     """
-    table = source if isinstance(source, SourceTable) else open_source(source)
     _check_keys("top level", mapping, {"run", "gearbox", "channels"})
-    run_attrs = dict(mapping.get("run", {}))
+    run_attrs = dict(_table("[run]", mapping.get("run", {})))
     _check_keys("[run]", run_attrs, _RUN_KEYS)
+    _check_run(run_attrs)
     if "gearbox" not in mapping:
         raise ConvertError(
             "map has no [gearbox] table: give the tooth counts, n_planets and pressure_angle_deg"
         )
-    try:
-        gearbox = Gearbox(**mapping["gearbox"])
-    except TypeError as exc:
-        raise ConvertError(f"map [gearbox]: {exc}") from exc
-    chans = mapping.get("channels", {})
+    gearbox = _gearbox(_table("[gearbox]", mapping["gearbox"]))
+    chans = _table("[channels]", mapping.get("channels", {}))
     for path in chans:
         if path not in CHANNELS:
             raise ConvertError(
@@ -151,12 +261,18 @@ def convert(
     data: dict[str, np.ndarray] = {}
     length: tuple[str, int] | None = None
     for path, spec in chans.items():
+        _table(f"[channels] '{path}'", spec)
         _check_keys(f"[channels] '{path}'", spec, _CHANNEL_KEYS)
-        quantity = QUANTITIES[CHANNELS[path].quantity]
-        unit = spec.get("units")
-        problem = quantity.check(unit)
+        _check_channel(path, spec)
+        problem = QUANTITIES[CHANNELS[path].quantity].check(spec.get("units"))
         if problem:
             raise ConvertError(f"map [channels] '{path}' {problem}")
+    # the map is checked whole before the source is read (a large file takes a while)
+    table = source if isinstance(source, SourceTable) else open_source(source)
+
+    for path, spec in chans.items():
+        quantity = QUANTITIES[CHANNELS[path].quantity]
+        unit = spec.get("units")
         factor = quantity.factor(unit)
         scale = float(spec.get("scale", 1.0)) * (1.0 if factor is None else factor)
         if "columns" in spec:
@@ -185,18 +301,22 @@ def convert(
     notes: list[str] = []
     rate = run_attrs.get("sample_rate_hz")
     if "time" in run_attrs:
-        factors = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "min": 60.0}
-        unit = run_attrs.get("time_units", "s")
-        if unit not in factors:
-            # never a silent factor of 1000 (units.py's rule)
-            raise ConvertError(
-                f"map: time_units = {unit!r} is not a time unit orbitsr knows: use one of "
-                f"{', '.join(factors)}." + did_you_mean(str(unit), factors)
-            )
-        t = table.get(run_attrs["time"]) * factors[unit]
+        t = table.get(run_attrs["time"]) * _TIME_FACTORS[run_attrs.get("time_units", "s")]
         fs, _, tnotes = _time_grid(t, rate, resample_hz)
         notes += tnotes
-        grid = t[0] + np.arange(math.floor((t[-1] - t[0]) * fs + 1e-6) + 1) / fs
+        n_grid = math.floor((t[-1] - t[0]) * fs + 1e-6) + 1
+        if n_grid > MAX_GRID_FACTOR * t.size + 1000:
+            raise ConvertError(
+                f"{table.path}: the time column spans {t[-1] - t[0]:.6g} s: at {fs:g} Hz that "
+                f"is {n_grid} samples from {t.size} rows; orbitsr makes at most "
+                f"{MAX_GRID_FACTOR} per row: "
+                + (
+                    "give a --resample rate near the source's own"
+                    if resample_hz is not None
+                    else "check the time column (and time_units)"
+                )
+            )
+        grid = t[0] + np.arange(n_grid) / fs
         nominal = 1.0 / fs if resample_hz is None else float(np.median(np.diff(t)))
         for path, values in data.items():
             flat = values.reshape(values.shape[0], -1)
@@ -214,7 +334,26 @@ def convert(
     for path in list(data):
         if CHANNELS[path].ndim == (1,) or path == "/speed/main_shaft" or path == "/speed/sun":
             data[path] = data[path].reshape(-1)
-    run = Run(
+    try:
+        run = _build(gearbox, rate, data, chans, run_attrs, name)
+    except RunFileError as exc:
+        # the source's values broke a rule (Inf, ...): blame them, not the output
+        column = chans.get(exc.hdf5_path or "", {}).get("column")
+        mapped = f" (column '{column}')" if column else ""
+        where = f"{exc.hdf5_path}{mapped} " if exc.hdf5_path else ""
+        raise ConvertError(f"{table.path}: {where}{exc.rule}") from exc
+    return run, notes
+
+
+def _build(
+    gearbox: Gearbox,
+    rate: float,
+    data: dict[str, np.ndarray],
+    chans: dict[str, Any],
+    run_attrs: dict[str, Any],
+    name: str,
+) -> Run:
+    return Run(
         gearbox=gearbox,
         sample_rate_hz=float(rate),
         data=data,
@@ -229,7 +368,6 @@ def convert(
         description=run_attrs.get("description"),
         name=name,
     )
-    return run, notes
 
 
 _PATTERNS: list[tuple[str, str]] = [

@@ -23,6 +23,7 @@ import numpy as np
 
 from orbitsr.exceptions import GearboxError, RunFileError, did_you_mean
 from orbitsr.io.atomic import atomic_path
+from orbitsr.io.limits import gearbox_problem, not_a_regular_file
 from orbitsr.run import CHANNELS, SOURCES, Gearbox, Run, check_lengths
 from orbitsr.units import QUANTITIES
 
@@ -136,6 +137,9 @@ class _Reader:
             if value is _MISSING:
                 raise self.fail("/gearbox", f"has no attribute '{key}' (required)")
             kwargs[key] = self.integer(value, f"/gearbox/{key}")
+        too_far = gearbox_problem(kwargs)
+        if too_far:
+            raise self.fail("/gearbox", f"{too_far}: is this the gearbox of the run?")
         alpha = self.attr(group, "pressure_angle_deg", "/gearbox")
         if alpha is _MISSING:
             raise self.fail("/gearbox", "has no attribute 'pressure_angle_deg' (required)")
@@ -207,6 +211,7 @@ class _Reader:
             raise self.fail(path, "has no dataspace (an empty dataset): expected values")
         if len(obj.shape) not in spec.ndim:
             return self._shape_error(path, spec.ndim, obj.shape)
+        self._check_storage(f, obj, path)
         try:
             raw = obj[()] if window is None or len(obj.shape) == 0 else obj[window[0] : window[1]]
         except (OSError, RuntimeError, ValueError) as exc:
@@ -222,6 +227,40 @@ class _Reader:
                 values = values * factor
         return values, si_unit
 
+    def _check_storage(self, f: h5py.File, obj: h5py.Dataset, path: str) -> None:
+        """Refuse values stored in other files that are missing (HDF5 would give zeros)."""
+        here = Path(f.filename).parent
+        try:
+            external = obj.external or []
+            virtual = obj.virtual_sources() if obj.is_virtual else []
+        except (OSError, RuntimeError, ValueError) as exc:
+            raise self.fail(path, f"cannot be opened ({exc})") from exc
+        for entry in external:
+            name = os.fsdecode(entry[0])
+            if not _found(name, here):
+                raise self.fail(
+                    path,
+                    f"keeps its values in the external file '{name}', which does not exist: "
+                    "put it beside the run file, or write the values into the run file",
+                )
+        for source in virtual:
+            name = source.file_name
+            if name == ".":
+                if source.dset_name not in f:
+                    raise self.fail(
+                        path,
+                        f"is a virtual dataset of '{source.dset_name}', which this file "
+                        "lacks: HDF5 would read its fill value (zeros) instead",
+                    )
+                continue
+            if not _found(name, here):
+                raise self.fail(
+                    path,
+                    f"is a virtual dataset whose source file '{name}' does not exist "
+                    "(HDF5 would read zeros): put it beside the run file, or write the "
+                    "values into the run file (h5repack -l CONTI)",
+                )
+
     def _shape_error(self, path: str, ndim: tuple[int, ...], shape: tuple[int, ...]) -> Any:
         if ndim == (4,):
             want = "4-D (N, n_planets, n_rows, n_gauges)"
@@ -230,6 +269,16 @@ class _Reader:
         else:
             want = "1-D (N,)"
         raise self.fail(path, f"has shape {shape}: expected {want}")
+
+
+def _found(name: str, here: Path) -> bool:
+    """Whether HDF5 can find the file ``name`` that a dataset refers to."""
+    p = Path(name)
+    if p.is_absolute():
+        return p.is_file()
+    prefix = os.environ.get("HDF5_VDS_PREFIX") or os.environ.get("HDF5_EXTFILE_PREFIX")
+    folders = [here, Path.cwd(), *([Path(prefix)] if prefix else [])]
+    return any((folder / p).is_file() for folder in folders)
 
 
 def _type(value: Any) -> str:
@@ -245,6 +294,9 @@ def _open(path: Path, name: str) -> h5py.File:
         raise RunFileError(name, None, "does not exist." + hint)
     if path.is_dir():
         raise RunFileError(name, None, "is a directory: expected a run file (HDF5, run.h5)")
+    kind = not_a_regular_file(path)
+    if kind:
+        raise RunFileError(name, None, f"is {kind}, not a regular file: expected a run file")
     try:
         with open(path, "rb") as fh:
             head = fh.read(8)
@@ -257,7 +309,12 @@ def _open(path: Path, name: str) -> h5py.File:
     try:
         return h5py.File(path, "r")
     except (OSError, ValueError) as exc:
-        if head == _HDF5_SIGNATURE:
+        if "lock" in str(exc).lower():
+            why = (
+                "is locked: another program has it open for writing. Wait until it has "
+                "finished (or set HDF5_USE_FILE_LOCKING=FALSE to read it anyway)"
+            )
+        elif head == _HDF5_SIGNATURE:
             why = "is an HDF5 file that cannot be opened: it is truncated or corrupt"
         else:
             why = "is not an HDF5 file: a run file is HDF5 (see run-format.md)"

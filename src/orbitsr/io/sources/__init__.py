@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from orbitsr.exceptions import did_you_mean
+from orbitsr.io.limits import not_a_regular_file
 from orbitsr.io.sources.base import ConvertError, SourceTable
 from orbitsr.io.sources.csvtable import CsvTable
 from orbitsr.io.sources.matlab import MatTable
@@ -36,6 +37,12 @@ def open_source(path: str | Path) -> SourceTable:
         raise ConvertError(f"{p}: does not exist")
     if p.is_dir():
         raise ConvertError(f"{p}: is a directory: expected a CSV, .mat or .tdms file")
+    kind = not_a_regular_file(p)
+    if kind:
+        raise ConvertError(
+            f"{p}: is {kind}, not a regular file: convert reads a CSV, .mat or .tdms file "
+            "(save the stream to a file first)"
+        )
     suffix = p.suffix.lower()
     for reader in READERS:
         if suffix in reader.suffixes:

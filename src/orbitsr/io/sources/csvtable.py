@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv as std_csv
+import re
 from pathlib import Path
 
 import numpy as np
@@ -45,4 +46,30 @@ class CsvTable(SourceTable):
         return list(self.frame.columns)
 
     def _read(self, name: str) -> np.ndarray:
-        return pd.to_numeric(self.frame[name], errors="coerce").to_numpy(dtype=float)
+        raw = self.frame[name]
+        values = pd.to_numeric(raw, errors="coerce")
+        # pandas already read empty cells and NaN/NA spellings as NaN: those are dropouts.
+        # Anything else that is not a number is refused, never silently made NaN.
+        bad = np.flatnonzero(values.isna().to_numpy() & raw.notna().to_numpy())
+        if bad.size:
+            first = str(raw.iloc[bad[0]])
+            shown = first if len(first) <= 40 else first[:40] + "…"
+            hint = ""
+            if re.fullmatch(r"\s*[-+]?\d+,\d+\s*", first):
+                hint = (
+                    " (a decimal comma: separate the columns with ';' or a tab, "
+                    "and orbitsr reads '1,5' as 1.5)"
+                )
+            raise ConvertError(
+                f"{self.path}: column '{name}' has "
+                + (
+                    "1 cell that is not a number"
+                    if bad.size == 1
+                    else f"{bad.size} cells that are not numbers"
+                )
+                + ", the first in data row "
+                + f"{int(bad[0]) + 1} (line {int(bad[0]) + 2} if the header is one line): "
+                f"{shown!r}{hint}. Empty cells and NaN are read as dropouts: "
+                "blank or fix the others"
+            )
+        return values.to_numpy(dtype=float)
