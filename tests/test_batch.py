@@ -137,7 +137,7 @@ def test_batch_cli(runs, tmp_path):
     doc = json.loads(out.read_text())
     assert doc["schema"] == "orbitsr.batch/1" and doc["n_tasks"] == 8 and doc["n_failed"] == 1
     assert "Error: " in result.output and csv.read_text().startswith("run,window")
-    assert '<section id="batch">' in (tmp_path / "rep" / "index.html").read_text()
+    assert '<section id="batch">' in (tmp_path / "rep" / "batch.html").read_text()
 
 
 def test_batch_with_every_run_failing_writes_nothing_and_an_unknown_engine_fails_first(

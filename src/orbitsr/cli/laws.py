@@ -124,7 +124,7 @@ def _render(doc: dict[str, Any], show_all: bool) -> None:
         con.print(f"  amplitude (m) = {escape(_short(law['expression']))}")
         con.print(
             f"  from the {law['quantity']} front; leave-one-run-out error "
-            + ("n/a" if loo is None else f"{loo * 1e6:.3f} µm")
+            + ("n/a" if loo is None else f"{loo * 1e6:.3g} µm")
             + f"; scatter beyond the runs' SEs s² = {law['variance_factor']:.2f}"
         )
         amps = ", ".join(
