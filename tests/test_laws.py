@@ -22,7 +22,7 @@ from orbitsr.law.fit import fit_form
 from orbitsr.law.forms import enumerate_forms
 
 sys.path.insert(0, str(Path(__file__).parent / "independent"))
-import lawgen  # noqa: E402  (the orbitsr-free generator)
+import lawgen  # the orbitsr-free generator
 
 F, T = sp.symbols("non_torque_load_kN torque_kNm", real=True)
 HELD_TOL_M = 0.6e-6  # 2 µm AR(1) noise, 120 s runs: amplitude SE ≈ 0.05 µm; the law is
