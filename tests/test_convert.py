@@ -595,3 +595,9 @@ def test_a_fifo_is_refused_at_once_never_read(tmp_path, which):
             else "expected a TOML map file"
         )
     )
+
+
+def test_a_scale_that_overflows_is_refused_without_a_runtime_warning(tmp_path):
+    result, target = _convert(tmp_path, _rig(tmp_path, {7: "1e300"}), scale=", scale = 1e20")
+    _refused(result, target, "rig.csv", "'/sun/y' value 1e+300", "too large for a float")
+    assert "RuntimeWarning" not in result.output

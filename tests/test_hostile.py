@@ -399,3 +399,17 @@ def test_a_file_open_for_writing_is_called_locked_not_corrupt(tmp_path):
     assert out.returncode == 2
     assert "is locked: another program has it open for writing" in out.stderr
     assert "corrupt" not in out.stderr
+
+
+def test_a_finite_value_that_overflows_in_conversion_is_not_called_inf(tmp_path):
+    def huge(f):
+        gauges = np.ones((200, 3, 2, 6))
+        gauges[5, 0, 0, 0] = 1e308
+        f["planet_bearing/tangential"] = gauges
+        f["planet_bearing/tangential"].attrs["units"] = "kN"
+
+    path = _gearbox_file(tmp_path / "huge.h5", huge)
+    result = CliRunner().invoke(main, ["loadshare", str(path)])
+    assert_clean_failure(result)
+    assert "holds 1e+308 kN (first at flat index 180), which is too large" in result.stderr
+    assert "Inf" not in result.stderr and "dropout" not in result.stderr

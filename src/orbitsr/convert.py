@@ -296,7 +296,16 @@ def convert(
                 "every channel must have the same length"
             )
         length = length or (path, values.shape[0])
-        data[path] = values * scale
+        with np.errstate(over="ignore"):  # checked just below, never a RuntimeWarning
+            scaled = values * scale
+        overflow = np.isinf(scaled) & np.isfinite(values)
+        if overflow.any():
+            k = int(np.flatnonzero(overflow.ravel())[0])
+            raise ConvertError(
+                f"{table.path}: '{path}' value {values.ravel()[k]:g} times {scale:g} (its units "
+                "and scale) is too large for a float: check the column and the map's scale"
+            )
+        data[path] = scaled
 
     notes: list[str] = []
     rate = run_attrs.get("sample_rate_hz")

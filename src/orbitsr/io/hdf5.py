@@ -224,7 +224,17 @@ class _Reader:
             si_unit = unit or quantity.default
         elif factor != 1.0:
             with np.errstate(over="ignore"):
-                values = values * factor
+                converted = values * factor
+            overflow = np.isinf(converted) & np.isfinite(values)
+            if overflow.any():
+                k = int(np.flatnonzero(overflow.ravel())[0])
+                raise self.fail(
+                    path,
+                    f"holds {values.ravel()[k]:g} {unit} (first at flat index {k}), which is "
+                    f"too large to convert to {si_unit}: no measurement is that large; check "
+                    "the writer (mark a missing sample with NaN)",
+                )
+            values = converted
         return values, si_unit
 
     def _check_storage(self, f: h5py.File, obj: h5py.Dataset, path: str) -> None:
