@@ -224,6 +224,16 @@ def test_cli_writes_the_laws_and_refuses_bad_input(
     assert all(math.isfinite(m["loss"]) for m in law["pareto"])
     assert "main_shaft_2p" in res.output and "leave-one-run-out" in res.output
 
+    # the report: one laws.html with each law as MathML, linked from the folder's index
+    rep = tmp_path / "rep"
+    res = CliRunner().invoke(
+        main, ["laws", *runs, "--component", "main_shaft_2p", "--report", str(rep)]
+    )
+    assert res.exit_code == 0, res.output
+    html = (rep / "laws.html").read_text()
+    assert '<section id="laws">' in html and "<math" in html and "main_shaft_2p" in html
+    assert 'href="laws.html"' in (rep / "index.html").read_text()
+
     res = CliRunner().invoke(main, ["laws", *runs[:2]])
     assert res.exit_code == 2 and "at least 3 runs" in res.output
     res = CliRunner().invoke(main, ["laws", *runs, "--vars", "non_torque_load"])

@@ -11,7 +11,7 @@ from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from orbitsr.cli.app import _console, main
+from orbitsr.cli.app import REPORT_OPTION, _console, _write_report, main
 from orbitsr.io import open_run
 
 
@@ -52,6 +52,7 @@ from orbitsr.io import open_run
     help="Also write the laws (schema orbitsr.laws/1) to this file.",
 )
 @click.option("--all", "show_all", is_flag=True, help="Print every component's Pareto front.")
+@REPORT_OPTION
 def laws(
     runs: tuple[Path, ...],
     variables: str | None,
@@ -60,6 +61,7 @@ def laws(
     engine: str,
     json_path: Path | None,
     show_all: bool,
+    report_dir: str | None,
 ) -> None:
     """Find how each source of the sun's orbit depends on load, torque and speed.
 
@@ -101,6 +103,8 @@ def laws(
     if json_path is not None:
         result.to_json(json_path)
     _render(result.to_dict(), show_all)
+    if report_dir is not None:
+        _write_report(report_dir, loaded[0], laws=result)
 
 
 def _render(doc: dict[str, Any], show_all: bool) -> None:

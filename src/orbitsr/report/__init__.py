@@ -51,9 +51,10 @@ _PART_NAMES = {
     "comparison": "compare",
     "gap": "gap",
     "batch": "batch",
+    "laws": "laws",
 }
 # Reports in the order the index lists them; other HTML files follow by name.
-_ORDER = ("report", "discover", "gap", "loadshare", "compare", "batch")
+_ORDER = ("report", "discover", "gap", "loadshare", "compare", "batch", "laws")
 _INDEX_MARK = '<meta name="orbitsr-index" content="1">'
 _TITLE = re.compile(r"<title>(.*?)</title>", re.S)
 
@@ -235,6 +236,7 @@ def write_report(
     comparison: Comparison | None = None,
     gap: Any = None,
     batch: Any = None,
+    laws: Any = None,
     command: str | None = None,
     seed: int | None = None,
     name: str | None = None,
@@ -246,7 +248,7 @@ def write_report(
     folder : path
         Created if missing; other reports in it are left alone.
     run : Run
-    discovery, loadshare, comparison, gap, batch : optional
+    discovery, loadshare, comparison, gap, batch, laws : optional
         The parts to show; sections without data are left out.
     command, seed : optional
         Recorded in the provenance section.
@@ -261,7 +263,12 @@ def write_report(
     """
     if name is None:
         name = report_name(
-            discovery=discovery, loadshare=loadshare, comparison=comparison, gap=gap, batch=batch
+            discovery=discovery,
+            loadshare=loadshare,
+            comparison=comparison,
+            gap=gap,
+            batch=batch,
+            laws=laws,
         )
     if not re.fullmatch(r"[A-Za-z0-9_-]+", name) or name == "index":
         raise ValueError(f"report name {name!r}: use letters, digits, - and _, not 'index'")
@@ -272,6 +279,7 @@ def write_report(
         comparison=comparison,
         gap=gap,
         batch=batch,
+        laws=laws,
         provenance=provenance(run, discovery, command, seed),
     )
     html = render_report(inputs, kind=name)

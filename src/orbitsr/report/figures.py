@@ -22,6 +22,7 @@ __all__ = [
     "gap_bars",
     "heldout_orbits",
     "kgamma_lines",
+    "law_panels",
     "line_spectra",
     "orbit_plane",
     "pareto_plot",
@@ -512,4 +513,37 @@ def compare_bars(labels: list[str], components: list[str], amps: np.ndarray) -> 
     ax.set_ylabel("amplitude (µm)")
     ax.set_title("components by test case")
     ax.legend(fontsize=8)
+    return svg(fig)
+
+
+def law_panels(law: Any, x: np.ndarray, names: list[str]) -> str:
+    """A component's amplitude (±2 SE) against each variable, and its selected law.
+
+    With one variable the law is drawn 25 % beyond the runs' range with a band
+    of ±2 leave-one-run-out errors (the error to expect at an untested point);
+    with several, the law's value at each run is marked beside the data.
+    """
+    data = law.data
+    sel = law.selected
+    fig = figure(3.6 * len(names) + 0.6, 3.0)
+    axes = np.atleast_1d(fig.subplots(1, len(names)))
+    amp, se = data.amplitude_m * UM, data.amplitude_se_m * UM
+    for j, (ax, name) in enumerate(zip(axes, names, strict=True)):
+        ax.errorbar(x[:, j], amp, yerr=2 * se, fmt="o", ms=4, color="#444", label="runs ±2 SE")
+        if sel is not None and len(names) == 1:
+            lo, hi = x[:, 0].min(), x[:, 0].max()
+            pad = 0.25 * (hi - lo)
+            grid = np.linspace(lo - pad, hi + pad, 200)[:, None]
+            with np.errstate(all="ignore"):
+                curve = np.asarray(sel.predict(grid), float) * UM
+            band = 2 * (sel.loo_rmse_m if math.isfinite(sel.loo_rmse_m) else 0.0) * UM
+            ax.fill_between(grid[:, 0], curve - band, curve + band, color=MODEL_BAND, lw=0)
+            ax.plot(grid[:, 0], curve, color=color(data.component), lw=1.5, label="law ±2 LOO")
+        elif sel is not None:
+            ax.plot(x[:, j], np.asarray(sel.predict(x), float) * UM, "x", color="C3", label="law")
+        ax.set_xlabel(name)
+        ax.set_ylim(bottom=0)  # an amplitude: a constant law must not look like a spread
+        if j == 0:
+            ax.set_ylabel(f"{data.component} {data.whirl} (µm)")
+        ax.legend(fontsize=7)
     return svg(fig)

@@ -43,6 +43,7 @@ class ReportInputs:
     comparison: Comparison | None = None
     gap: Any = None  # orbitsr.diagnose.GapResult
     batch: Any = None  # orbitsr.batch.BatchResult
+    laws: Any = None  # orbitsr.law.Laws
     provenance: dict[str, Any] = field(default_factory=dict)
     _cache: dict[str, Any] = field(default_factory=dict)
 
@@ -345,6 +346,34 @@ def _batch(inp: ReportInputs) -> dict[str, Any] | None:
         "figure": figures.trend_lines(trends) if len(trends) else "",
         "failures": inp.batch.failures,
     }
+
+
+@section("laws", "Laws across operating points")
+def _laws(inp: ReportInputs) -> dict[str, Any] | None:
+    if inp.laws is None:
+        return None
+    import sympy as sp
+
+    from orbitsr.report.mathml import mathml
+
+    result = inp.laws
+    doc = result.to_dict()
+    for d in doc["laws"]:  # the page shows 4 digits; the JSON keeps them all
+        for m in d["pareto"]:
+            m["expression"] = str(sp.N(sp.sympify(m["expression"]), 4))
+    x = result.table.matrix()
+    names = result.variables
+    laws = []
+    for law, d in zip(result.laws, doc["laws"], strict=True):
+        sel = law.selected
+        laws.append(
+            {
+                "doc": d,
+                "figure": figures.law_panels(law, x, names),
+                "equation": "" if sel is None else mathml("A", sel.expression, scale=1e6),
+            }
+        )
+    return {"doc": doc, "laws": laws, "names": names}
 
 
 @section("provenance", "Provenance")
