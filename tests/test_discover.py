@@ -317,7 +317,7 @@ def test_cli_discover_prints_front_and_writes_json(tmp_path):
     result = CliRunner().invoke(main, ["discover", str(path), "--json", str(out)])
     assert result.exit_code == 0, result.output
     assert "Pareto front" in result.output and "carrier_1p" in result.output
-    assert "sympy check passed" in result.output
+    assert "sympy identity" in result.output and "): holds" in result.output
     assert json.loads(out.read_text())["engine"] == "embedded"
 
 

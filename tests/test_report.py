@@ -55,7 +55,7 @@ def full_report(tmp_path_factory):
 def test_every_section_is_rendered(full_report):
     html = full_report[0].read_text()
     for s in SECTIONS:
-        if s.name not in ("gap", "batch"):  # tests/test_gap.py, tests/test_batch.py
+        if s.name not in ("gap", "batch", "laws"):  # test_gap.py, test_batch.py, test_laws.py
             assert f'<section id="{s.name}">' in html, s.name
     assert "<math" in html  # the equation is typeset, no script needed
     assert re.search(r"E_C is the carrier_1p amplitude / cos α .*= 56\.\d{3} µm", html)

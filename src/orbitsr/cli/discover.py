@@ -126,7 +126,7 @@ def _render_discovery(result: Any) -> None:
         f"residual σ = {doc['noise_m'] * 1e6:.3f} µm per channel"
     )
 
-    paper = Table(title="against the paper's Eqs. 4-5", title_justify="left")
+    paper = Table(title="the paper's Eqs. 4-5 fitted on the data", title_justify="left")
     paper.add_column("term", no_wrap=True)
     for col in ("", "µm", "± µm", "", "rad", "± rad"):
         paper.add_column(col, justify="right" if col else "left", no_wrap=True)
@@ -147,7 +147,7 @@ def _render_discovery(result: Any) -> None:
             ph,
             f"{p[ph]:+.3f}",
             f"{se[ph]:.4f}",
-            a["whirl"].get(comp, ""),
+            a["whirl"].get(comp, "") if comp not in a["missing"] else "not in the model",
         )
     con.print(fit(paper, con))
     if p.get("E_C") is not None:
@@ -159,9 +159,23 @@ def _render_discovery(result: Any) -> None:
         )
     con.print(
         f"matched {', '.join(a['matched']) or '-'}; missing {', '.join(a['missing']) or '-'}; "
-        f"R² of Eqs. 4-5 alone {a['r2']:.4f}; sympy check "
-        + ("passed" if a["sympy_equal"] else "FAILED")
+        f"R² of Eqs. 4-5 alone {a['r2']:.4f}"
     )
+    check = a.get("sympy_check")
+    if check is not None:
+        worst = (check["worst_term"] or "-").replace(":", " ")
+        con.print(
+            "sympy identity (the discovered expression = Eqs. 4-5 with these constants + the "
+            f"neglected terms, every coefficient within {check['tolerance_z']:g} SE): "
+            + ("holds" if check["equal"] else "FAILS")
+            + f" (furthest: {worst}, {check['worst_z']:.1f} SE)"
+        )
+    neglected = a.get("neglected_terms") or {}
+    if neglected.get("dof"):
+        con.print(
+            f"the neglected terms together: Wald χ² = {neglected['statistic']:.4g} on "
+            f"{neglected['dof']} dof (HAC), p = {neglected['p_value']:.2g}"
+        )
 
     fronts = [[line_key(t) for t in e.model.terms] for e in result.front]
     every = [n for names in fronts for n in names]

@@ -9,8 +9,14 @@ Eqs. 1–2 use the mirrored pairing (Z with sine, Y with cosine), a backward
 circle. Both are one whirl term each of orbitsr's complex model, so each
 paper term is instantiated in the handedness its fitted term has (its larger
 whirl direction); the other direction, and every term the paper does not
-have, are listed as extra. A sympy check then confirms that the model equals
-the instantiated equations plus the extras, term by term.
+have, are listed as extra.
+
+The E's and θ's reported are those of Eqs. 4–5 fitted on the data as they
+stand (:mod:`orbitsr.verify.constrained`), with standard errors that hold
+under coloured residuals; the free model's values are kept beside them. The
+sympy check is a claim that can fail: the discovered expression equals
+Eqs. 4–5 with those constants plus the neglected terms, within 3 standard
+errors per coefficient.
 """
 
 from __future__ import annotations
@@ -20,12 +26,19 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import sympy as sp
 
 from orbitsr.kinematics import Kinematics
 from orbitsr.library.kinematic import make_term
-from orbitsr.pareto import PAPER_R2, ParetoFront, sympy_channels
+from orbitsr.pareto import PAPER_R2, ParetoFront
 from orbitsr.search.linear import Data, Fit, design
+from orbitsr.verify.constrained import (
+    Identity,
+    PaperFit,
+    fit_paper,
+    hac_var,
+    identity,
+    wald_extras,
+)
 from orbitsr.verify.metrics import TermStats, total_sum_of_squares
 
 __all__ = ["PAPER_TERMS", "AnalyticCheck", "check_analytic", "paper_parameters"]
@@ -52,6 +65,11 @@ class AnalyticCheck:
     sympy_equal: bool
     simplest_above_0_97: dict[str, Any] | None
     members: list[dict[str, Any]] = field(default_factory=list)
+    free_parameters: dict[str, float | None] = field(default_factory=dict)
+    constrained: PaperFit | None = None  # Eqs. 4-5 fitted on the data
+    eqs_1_2: PaperFit | None = None
+    identity: Identity | None = None
+    neglected: dict[str, float] = field(default_factory=dict)  # Wald test of the extras
 
 
 def _major(fwd: complex, bwd: complex) -> str:
@@ -125,85 +143,6 @@ def _circle_r2(data: Data, kin: Kinematics) -> float:
     return 1.0 - rss / tss if tss > 0 else float("nan")
 
 
-def _instantiate(model: Fit, kin: Kinematics, whirl: dict[str, str]) -> tuple[sp.Expr, sp.Expr]:
-    """The paper's terms in their fitted handedness, plus every extra term."""
-    c0 = model.coef[0]
-    z: sp.Expr = sp.Float(c0.real)
-    y: sp.Expr = sp.Float(c0.imag)
-    for k, term in enumerate(model.terms):
-        fwd, bwd = model.phasor(k)
-        a = term.sympy_angle(kin)
-        parts = {"forward": fwd, "backward": bwd}
-        major = whirl.get(term.component) if term.component in PAPER_TERMS else None
-        if major == "backward":
-            # Eq. 1-2 pairing: z = E sin(a + θ'), y = E cos(a + θ')
-            e, th = abs(bwd), math.pi / 2 - float(np.angle(bwd))
-            z += sp.Float(e) * sp.sin(a + sp.Float(th))
-            y += sp.Float(e) * sp.cos(a + sp.Float(th))
-            parts.pop("backward")
-        for direction, phasor in parts.items():
-            e, ph = abs(phasor), float(np.angle(phasor))
-            if direction == "forward":  # Eq. 4-5 pairing
-                z += sp.Float(e) * sp.cos(a + sp.Float(ph))
-                y += sp.Float(e) * sp.sin(a + sp.Float(ph))
-            else:  # w = B e^{-ia}
-                z += sp.Float(e) * sp.cos(a - sp.Float(ph))
-                y += -sp.Float(e) * sp.sin(a - sp.Float(ph))
-    return z, y
-
-
-def _exponentials(expr: sp.Expr, kin: Kinematics) -> dict[float, complex]:
-    """Coefficients of e^{i q θ_C} (q signed) of a sum of A·cos/sin(linear angle + c).
-
-    Walks the sympy expression: every additive term must be a constant or a
-    constant times cos or sin of an angle linear in the kinematic symbols (and
-    t); anything else makes the check fail rather than pass.
-    """
-    ratio = {sp.Symbol(s.symbol): abs(s.ratio) for s in kin.sources.values()}
-    t = sp.Symbol("t")
-    out: dict[float, complex] = {}
-
-    def add(q: float, c: complex) -> None:
-        key = round(q, 9)
-        out[key] = out.get(key, 0j) + c
-
-    for term in sp.Add.make_args(sp.expand(expr)):
-        amp, func = term.as_coeff_Mul()
-        if func.is_Number:
-            add(0.0, complex(amp * func))
-            continue
-        if func.func not in (sp.cos, sp.sin):
-            raise ValueError(f"not a sum of sinusoids: {term}")
-        q, c = 0.0, 0.0
-        for sym, k in func.args[0].as_coefficients_dict().items():
-            if sym == 1:
-                c += float(k)
-            elif sym in ratio:
-                q += float(k) * ratio[sym]
-            elif sym == t:
-                q += float(k) * 1e6  # fixed frequencies: a separate axis
-            else:
-                raise ValueError(f"unknown symbol {sym} in {term}")
-        e = complex(np.exp(1j * c))
-        if func.func is sp.cos:
-            add(q, float(amp) * e / 2)
-            add(-q, float(amp) * e.conjugate() / 2)
-        else:
-            add(q, float(amp) * e / 2j)
-            add(-q, -float(amp) * e.conjugate() / 2j)
-    return out
-
-
-def _equal(a: sp.Expr, b: sp.Expr, kin: Kinematics, scale: float) -> bool:
-    """a == b as functions of time: every e^{i q θ_C} has the same coefficient."""
-    try:
-        ea, eb = _exponentials(a, kin), _exponentials(b, kin)
-    except ValueError:
-        return False
-    keys = set(ea) | set(eb)
-    return all(abs(ea.get(k, 0j) - eb.get(k, 0j)) <= 1e-9 * scale for k in keys)
-
-
 def _lists(components: list[str]) -> tuple[list[str], list[str], list[str]]:
     matched = [c for c in PAPER_TERMS if c in components]
     missing = [c for c in PAPER_TERMS if c not in components]
@@ -219,16 +158,17 @@ def check_analytic(
     stats: list[TermStats],
 ) -> AnalyticCheck:
     """Compare ``model`` (and every front member) with Eqs. 4–5."""
-    params, ses, whirl = paper_parameters(model, kin, stats)
+    free, _, whirl = paper_parameters(model, kin, stats)
+    constrained = fit_paper(data, kin, "4-5", whirl=whirl)
+    eqs_1_2 = fit_paper(data, kin, "1-2", whirl=whirl)
+    params: dict[str, float | None] = {**constrained.parameters, **eqs_1_2.parameters}
+    ses: dict[str, float | None] = {**constrained.standard_errors, **eqs_1_2.standard_errors}
+    check = identity(model, kin, constrained, hac_var(data, model))
     components = [t.component for t in model.terms]
     matched, missing, extra = _lists(components)
     for comp in matched:
         minor = "backward" if whirl[comp] == "forward" else "forward"
         extra.append(f"{comp} ({minor} whirl)")
-    z_model, y_model = sympy_channels(model, kin)
-    z_eq, y_eq = _instantiate(model, kin, whirl)
-    scale = float(np.abs(model.coef).max()) if model.coef.size else 1.0
-    equal = _equal(z_model, z_eq, kin, scale) and _equal(y_model, y_eq, kin, scale)
     simplest = front.simplest_above(PAPER_R2)
     members = []
     for eq in front:
@@ -253,9 +193,14 @@ def check_analytic(
         matched=matched,
         missing=missing,
         extra=extra,
-        sympy_equal=equal,
+        sympy_equal=check.equal,
         simplest_above_0_97=None
         if simplest is None
         else {"complexity": simplest.complexity, "components": simplest.components},
         members=members,
+        free_parameters=free,
+        constrained=constrained,
+        eqs_1_2=eqs_1_2,
+        identity=check,
+        neglected=wald_extras(data, model, constrained),
     )
