@@ -4,6 +4,7 @@ did not make (tests/independent/lawgen.py) and on both stage models."""
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import json
 import math
 import sys
@@ -246,3 +247,20 @@ def test_runs_at_one_operating_point_are_refused(cases: dict[str, list[Path]]) -
     one = cases["constant"][0]
     with pytest.raises(LawError, match="no operating variable varies"):
         orbitsr.laws([one, one, one])
+
+
+@pytest.mark.skipif(
+    importlib.util.find_spec("pyoperon") is None, reason="requires pyoperon (Linux x86_64)"
+)
+def test_operon_engine_gives_the_same_output_and_predicts_the_untested_load(
+    cases: dict[str, list[Path]],
+) -> None:
+    case = lawgen.LAWS["linear"]
+    fitted = [f for f in cases["linear"] if "heldout" not in f.name]
+    embedded = orbitsr.laws(fitted, components=[case.target]).to_dict()
+    operon = orbitsr.laws(fitted, components=[case.target], engine="operon").to_dict()
+    assert operon["engine"] == "operon"
+    assert set(operon["laws"][0]) == set(embedded["laws"][0])
+    assert [m["quantity"] for m in operon["laws"][0]["pareto"]].count("amplitude_m") >= 1
+    result = orbitsr.laws(fitted, components=[case.target], engine="operon")
+    _check_heldout(result, case.target, cases["linear"])

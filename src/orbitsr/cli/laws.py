@@ -40,10 +40,11 @@ from orbitsr.io import open_run
 )
 @click.option(
     "--engine",
-    type=click.Choice(["embedded"]),
+    type=click.Choice(["embedded", "operon"]),
     default="embedded",
     show_default=True,
-    help="Law search: embedded enumerates every law up to --max-complexity.",
+    help="Law search: embedded enumerates every law up to --max-complexity; operon lets "
+    "Operon's genetic programming propose the forms (refitted and judged the same way).",
 )
 @click.option(
     "--json",

@@ -24,7 +24,7 @@ from orbitsr.run import Run
 __all__ = ["LAWS_SCHEMA", "VARIABLES", "Law", "LawTable", "Laws", "law_table", "laws"]
 
 log = logging.getLogger(__name__)
-ENGINES = ("embedded",)
+ENGINES = ("embedded", "operon")
 
 
 def laws(
@@ -44,7 +44,9 @@ def laws(
     variables : sequence of str, optional
         Operating variables (:data:`VARIABLES`); default: every one that varies.
     engine : str
-        ``embedded``: the exhaustive enumeration (the only law engine so far).
+        ``embedded``: the exhaustive enumeration. ``operon``: Operon's
+        genetic programming proposes the forms, which are then refitted,
+        scored and selected exactly as the embedded ones.
     max_complexity : int
         Largest law, in nodes as PySR counts them (3 to 11).
     components : sequence of str, optional
@@ -62,7 +64,7 @@ def laws(
     if engine not in ENGINES:
         raise LawError(
             f"unknown law engine {engine!r}: expected one of {', '.join(ENGINES)} "
-            "(Operon and PySR search single runs in `orbitsr discover`, not laws yet)"
+            "(PySR searches single runs in `orbitsr discover`, not law tables yet)"
         )
     if not 3 <= int(max_complexity) <= 11:
         raise LawError(f"max_complexity must be 3 to 11, got {max_complexity}")
@@ -76,7 +78,12 @@ def laws(
     names = list(table.variables)
     found = []
     for i, data in enumerate(comps):
-        amp = search_amplitude(x, data.amplitude_m, data.amplitude_se_m, names, max_complexity)
+        if engine == "operon":
+            from orbitsr.law.operon import operon_amplitude
+
+            amp = operon_amplitude(x, data.amplitude_m, data.amplitude_se_m, names, max_complexity)
+        else:
+            amp = search_amplitude(x, data.amplitude_m, data.amplitude_se_m, names, max_complexity)
         pha = search_phasor(x, data.phasor, data.var, data.amplitude_se_m, names)
         selected, s2 = select([amp, pha], table.n_runs, n_symbols(len(names)))
         found.append(Law(data, [amp, pha], selected, s2))

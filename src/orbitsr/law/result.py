@@ -57,7 +57,7 @@ class Law:
                 )
         return pd.DataFrame(rows)
 
-    def parameters(self) -> list[dict[str, float]]:
+    def parameters(self) -> list[dict[str, Any]]:
         """The selected law's constants with SEs (inflated by √s²)."""
         if self.selected is None:
             return []

@@ -23,6 +23,7 @@ import itertools
 import math
 from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 import sympy as sp
@@ -48,7 +49,7 @@ class Candidate:
     chi2: float  # weighted, on the amplitudes
     n_parameters: int
     expression: sp.Expr
-    parameters: list[dict[str, float]]
+    parameters: list[dict[str, Any]]
     predict: object  # callable: (R, V) -> amplitudes in m
     loo_rmse_m: float = math.nan
     score: float = 0.0
