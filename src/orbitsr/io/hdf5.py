@@ -319,7 +319,7 @@ def _open(path: Path, name: str) -> h5py.File:
     try:
         return h5py.File(path, "r")
     except (OSError, ValueError) as exc:
-        if "lock" in str(exc).lower():
+        if isinstance(exc, BlockingIOError) or "unable to lock file" in str(exc).lower():
             why = (
                 "is locked: another program has it open for writing. Wait until it has "
                 "finished (or set HDF5_USE_FILE_LOCKING=FALSE to read it anyway)"
