@@ -264,3 +264,43 @@ def test_operon_engine_gives_the_same_output_and_predicts_the_untested_load(
     assert [m["quantity"] for m in operon["laws"][0]["pareto"]].count("amplitude_m") >= 1
     result = orbitsr.laws(fitted, components=[case.target], engine="operon")
     _check_heldout(result, case.target, cases["linear"])
+
+
+def test_windows_of_one_run_give_the_law_of_its_varying_torque() -> None:
+    """One 480 s run whose torque steps every 60 s, the 2p (backward) following it
+    linearly with a fixed shaft-referred phase: written here with numpy, not orbitsr.sim."""
+    rng = np.random.default_rng(5)
+    fs, n = 100.0, 48000
+    t = np.arange(n) / fs
+    wc = 22.1 * 2 * math.pi / 60
+    theta = wc * t
+    torque_kNm = np.repeat(np.linspace(150.0, 400.0, 8), n // 8)
+    amp_2p = 4e-6 + 3e-8 * torque_kNm
+    w = (
+        40e-6 * np.exp(1j * (theta + 0.4))
+        + amp_2p * np.exp(-1j * (2 * theta - 1.1))
+        + 1.5e-6 * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
+    )
+    gb = orbitsr.Gearbox(99, 39, 21, 3, 20.0)
+    run = orbitsr.Run(
+        gb,
+        fs,
+        {
+            "/sun/z": w.real,
+            "/sun/y": w.imag,
+            "/speed/main_shaft": np.full(n, wc),
+            "/loads/torque": torque_kNm * 1e3,
+        },
+        name="ramp",
+    )
+    result = orbitsr.laws([run], window_s=60.0, components=["main_shaft_2p"])
+    assert result.variables == ["torque_kNm"] and result.table.n_runs == 8
+    law = result.law("main_shaft_2p")
+    assert law.data.whirl == "backward"
+    poly = sp.Poly(sp.expand(law.selected.expression), T)
+    assert poly.degree() == 1
+    slope, intercept = (float(c) for c in poly.all_coeffs())
+    assert slope == pytest.approx(3e-8, rel=0.05) and intercept == pytest.approx(4e-6, abs=0.3e-6)
+    # the phase referred back to the run's origin is the same in every window
+    phases = np.angle(law.data.phasor)
+    assert np.ptp(np.unwrap(phases)) < 0.05

@@ -11,7 +11,7 @@ from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from orbitsr.cli.app import REPORT_OPTION, _console, _write_report, main
+from orbitsr.cli.app import REPORT_OPTION, Positive, _console, _write_report, main
 from orbitsr.io import open_run
 
 
@@ -30,6 +30,14 @@ from orbitsr.io import open_run
     multiple=True,
     help="Only this component (repeatable), e.g. carrier_1p; default: every one that stands "
     "clear of the noise in some run.",
+)
+@click.option(
+    "--window",
+    "window_s",
+    type=Positive(),
+    metavar="S",
+    help="Cut every run into windows of S seconds, each with its own operating point (mean "
+    "torque and speed over the window): laws within a long run whose load varies.",
 )
 @click.option(
     "--max-complexity",
@@ -60,6 +68,7 @@ def laws(
     components: tuple[str, ...],
     max_complexity: int,
     engine: str,
+    window_s: float | None,
     json_path: Path | None,
     show_all: bool,
     report_dir: str | None,
@@ -67,7 +76,8 @@ def laws(
     """Find how each source of the sun's orbit depends on load, torque and speed.
 
     RUNS are three or more runs of one gearbox at different operating points
-    (the paper's Table 2 cases, say). Each is decomposed into the same
+    (the paper's Table 2 cases, say), or with --window one long run whose
+    load varies, cut into windows. Each is decomposed into the same
     kinematic lines, every line's phasor with a standard error that holds
     under coloured noise. For every component two fronts are searched: the
     amplitude as every law up to --max-complexity nodes (+ × ÷, square, sqrt,
@@ -83,6 +93,7 @@ def laws(
         orbitsr laws rated.h5 m200kN.h5 p200kN.h5 m100kN.h5 p100kN.h5
         orbitsr laws runs/*.h5 --vars non_torque_load_kN --json laws.json
         orbitsr laws runs/*.h5 --component carrier_1p --all
+        orbitsr laws field-ramp.h5 --window 60 --vars torque_kNm
     """
     from orbitsr.law import laws as find_laws
 
@@ -99,6 +110,7 @@ def laws(
             engine=engine,
             max_complexity=max_complexity,
             components=list(components) or None,
+            window_s=window_s,
             progress=lambda done, total: bar.update(task, completed=done, total=total),
         )
     if json_path is not None:

@@ -33,6 +33,7 @@ def laws(
     engine: str = "embedded",
     max_complexity: int = 9,
     components: Sequence[str] | None = None,
+    window_s: float | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> Laws:
     """Discover each component's law across ``runs``.
@@ -52,6 +53,9 @@ def laws(
     components : sequence of str, optional
         Only these components (default: every one that stands clear of the
         noise in some run).
+    window_s : float, optional
+        Cut every run into windows of this many seconds, each a row with its
+        own operating point (laws within a long run whose load varies).
     progress : callable, optional
         ``progress(done, total)`` after each component.
 
@@ -70,7 +74,7 @@ def laws(
         raise LawError(f"max_complexity must be 3 to 11, got {max_complexity}")
     t0 = time.perf_counter()
     loaded = [r if isinstance(r, Run) else open_run(r) for r in runs]
-    table = law_table(loaded, variables)
+    table = law_table(loaded, variables, window_s)
     comps = table.components
     if components is not None:
         comps = [table.component(c) for c in components]

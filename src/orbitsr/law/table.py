@@ -171,22 +171,61 @@ def _choose_variables(
     return chosen
 
 
-def law_table(runs: Sequence[Run], variables: Sequence[str] | None = None) -> LawTable:
-    """Decompose every run on shared lines and tabulate the components.
+def windows(run: Run, window_s: float) -> list[tuple[Run, float]]:
+    """``run`` cut into windows of ``window_s`` (the last, if shorter than half a
+    window, joins the one before), each with the carrier angle at its start.
+
+    A window's kinematic angles restart at 0, so a shaft-fixed phasor of order
+    q reads P·e^{±iqθ₀} there; :func:`law_table` turns it back by θ₀.
+    """
+    n = run.n_samples
+    size = max(1, round(window_s * run.sample_rate_hz))
+    if size >= n:
+        return [(run, 0.0)]
+    starts = list(range(0, n, size))
+    if n - starts[-1] < size / 2 and len(starts) > 1:
+        starts.pop()
+    angle = Kinematics.from_run(run).carrier_angle
+    out = []
+    for i, a in enumerate(starts):
+        b = starts[i + 1] if i + 1 < len(starts) else n
+        data = {k: (v if v.ndim == 0 else v[a:b]) for k, v in run.data.items()}
+        t0, t1 = a / run.sample_rate_hz, b / run.sample_rate_hz
+        out.append(
+            (run.with_data(data=data, name=f"{run.name} [{t0:g}-{t1:g} s]"), float(angle[a]))
+        )
+    return out
+
+
+def law_table(
+    runs: Sequence[Run], variables: Sequence[str] | None = None, window_s: float | None = None
+) -> LawTable:
+    """Decompose every run (or window) on shared lines and tabulate the components.
 
     Parameters
     ----------
     runs : sequence of Run
-        At least three, of one gearbox, sampled alike.
+        Of one gearbox, sampled alike: at least three runs, or windows.
     variables : sequence of str, optional
         Operating variables to use (keys of :data:`VARIABLES`); default: each
         that every run gives and that varies across them.
+    window_s : float, optional
+        Cut every run into windows of this many seconds, each a row of the
+        table with its own operating point (mean torque and speed over the
+        window): laws within one long run whose load varies.
     """
     runs = list(runs)
+    origins = [0.0] * len(runs)
+    if window_s is not None:
+        if not (math.isfinite(window_s) and window_s > 0):
+            raise LawError(f"window_s must be a positive number of seconds, got {window_s}")
+        cut = [w for r in runs for w in windows(r, window_s)]
+        runs, origins = [w[0] for w in cut], [w[1] for w in cut]
     if len(runs) < MIN_RUNS:
         raise LawError(
             f"laws need at least {MIN_RUNS} runs at different operating points; got "
-            f"{len(runs)}: give more run files"
+            f"{len(runs)}{' windows' if window_s else ''}: give more run files "
+            "(or a shorter --window)"
         )
     first = runs[0]
     for run in runs[1:]:
@@ -206,7 +245,12 @@ def law_table(runs: Sequence[Run], variables: Sequence[str] | None = None) -> La
             raw[k].append(v)
     chosen = _choose_variables(raw, variables, notes)
     kin = Kinematics.from_run(first)
-    phasors = np.stack([d.phasor for d in decs])  # (R, K, 2)
+    # back to each run's own phase origin: a window starting at carrier angle θ₀
+    # holds a shaft-fixed phasor of order q as P·e^{±iqθ₀}
+    q = np.array([term.order for term in terms])[None, :, None]
+    d = np.array([1.0, -1.0])[None, None, :]
+    turn = np.exp(-1j * d * q * np.array(origins)[:, None, None])
+    phasors = np.stack([dec.phasor for dec in decs]) * turn  # (R, K, 2)
     var = np.stack([d.var for d in decs])
     comps = []
     for j, term in enumerate(terms):
