@@ -11,7 +11,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -240,6 +240,19 @@ def orbit_data(run: Run, kin: Kinematics) -> Data:
     return Data(w=w, theta_c=kin.carrier_angle[valid], t=run.time[valid])
 
 
+def _without_drift(data: Data, model: Fit) -> tuple[Data, Fit]:
+    """The data with the model's slow drift taken out, and the model without it.
+
+    By the normal equations, the lines fitted beside a drift are exactly the
+    least-squares lines of the detrended data, so every later step (R²,
+    ablation, Eqs. 4-5) sees the orbit and not the baseline.
+    """
+    if not model.drift.size:
+        return data, model
+    w = data.w - model.drift_at(data.t)
+    return Data(w=w, theta_c=data.theta_c, t=data.t), replace(model, drift=np.zeros(0, complex))
+
+
 def _candidates(
     terms: list[Term], kin: Kinematics, duration: float, notes: list[str]
 ) -> list[Term]:
@@ -337,9 +350,9 @@ def discover(
     )
     outcome = backend.search(problem)
     notes.extend(outcome.notes)
+    data, selected = _without_drift(data, outcome.selected)
     tss = total_sum_of_squares(data)
     front = ParetoFront(outcome.models, kin, tss)
-    selected = outcome.selected
     stats = term_stats(selected, outcome.noise_var)
     drops = ablation(data, selected)
     order = sorted(range(len(selected.terms)), key=lambda k: -drops[k])

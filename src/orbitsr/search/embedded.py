@@ -2,6 +2,11 @@
 
 It decides which terms are present rather than fitting all of them:
 
+0. Every model has the constant offset and a slow-drift baseline, Legendre
+   polynomials P₁…P_L of time over the run; L is chosen by BIC, at most
+   ``max_drift_order`` and never so high that the basis reaches the lowest
+   library line. Nothing below ``DRIFT_CYCLES``/T (T the run's length) is
+   ever a line: it is drift.
 1. Greedy forward selection over the candidate library, one term (both whirl
    directions) at a time, each step the term that lowers the residual most;
    fits come from one Gram matrix, so a step costs no pass over the data.
@@ -12,11 +17,16 @@ It decides which terms are present rather than fitting all of them:
    variance, χ² with 4 degrees of freedom at ``significance``) and large
    (``min_amplitude_m``), followed by backward elimination of any term that is
    no longer significant beside the others.
-3. Lines no kinematic source explains: the whirl periodogram of the residual
-   gives a peak; its frequency (or, when the speed varies, its order) is
-   refined by nonlinear least squares (variable projection: amplitudes linear,
-   frequencies nonlinear) and it is kept, labelled ``unexplained``, if it
-   passes the same test. Up to ``max_unexplained`` such lines.
+3. Lines no kinematic source explains: the whirl periodogram of the residual,
+   in time (Hz) and, when the speed varies, in carrier angle (orders), gives a
+   peak in each; each is refined by least squares over half a resolution
+   cell and the one that explains more is the candidate. It is kept, labelled
+   ``unexplained``, if it passes the same test, lies at least
+   ``MIN_SEP_CYCLES``/T from every library line and every other such line,
+   leaves the Gram matrix well conditioned and is no larger than the orbit.
+4. σ is estimated again from the final model (with the unexplained lines),
+   the selection is redone at that noise, and backward elimination runs over
+   every term. A term larger than the orbit's RMS is a defect, never output.
 
 Everything is deterministic: no random draws, ties broken by library order.
 """
@@ -33,15 +43,29 @@ from scipy import optimize, stats
 from orbitsr.library.base import Term
 from orbitsr.library.custom import fixed_frequency_term
 from orbitsr.search.base import Candidate, SearchBackend, SearchOutcome, SearchProblem
-from orbitsr.search.linear import Augmented, Data, Fit, Gram, fit, residual
+from orbitsr.search.linear import Augmented, Data, Fit, Gram
 
-__all__ = ["EmbeddedSearch"]
+__all__ = ["COND_MAX", "DRIFT_CYCLES", "MIN_SEP_CYCLES", "EmbeddedSearch"]
 
 logger = logging.getLogger(__name__)
+
+# Below this many cycles over the run a line is drift (the Legendre basis's job).
+DRIFT_CYCLES = 2.0
+# Unexplained lines keep this many beats over the run from each other and from
+# every library line: closer, the pair is not resolved and its fit cancels.
+MIN_SEP_CYCLES = 1.5
+# A model whose unit-diagonal Gram matrix has a larger condition number is
+# refused: well-separated lines give < 10, cancelling near-duplicates 10⁶ and up.
+COND_MAX = 1e3
 
 
 def _order_term(order: float) -> Term:
     return Term(name=f"{order:.6g}*theta_C", component="unexplained", parts=(), order=order)
+
+
+def _hz(term: Term, fc: float) -> float:
+    """Mean frequency of a term, Hz (fc: mean carrier frequency)."""
+    return term.fixed_hz if term.fixed_hz is not None else term.order * fc
 
 
 class EmbeddedSearch(SearchBackend):
@@ -56,6 +80,8 @@ class EmbeddedSearch(SearchBackend):
         present, however significant (proximity probes resolve about 0.1 µm).
     max_unexplained : int
         Most lines outside the library to look for.
+    max_drift_order : int
+        Highest Legendre order of the drift baseline (0: constant offset only).
     """
 
     name = "embedded"
@@ -66,10 +92,12 @@ class EmbeddedSearch(SearchBackend):
         significance: float = 1e-6,
         min_amplitude_m: float = 5e-8,
         max_unexplained: int = 4,
+        max_drift_order: int = 6,
     ) -> None:
         self.significance = significance
         self.min_amplitude_m = min_amplitude_m
         self.max_unexplained = max_unexplained
+        self.max_drift_order = max_drift_order
 
     # -- the test ----------------------------------------------------------
     def _threshold(self, noise_var: float) -> float:
@@ -79,6 +107,23 @@ class EmbeddedSearch(SearchBackend):
     def _large(self, coef: np.ndarray, slot: int) -> bool:
         fwd, bwd = coef[1 + 2 * slot], coef[2 + 2 * slot]
         return max(abs(fwd), abs(bwd)) >= self.min_amplitude_m
+
+    # -- step 0: the drift baseline ------------------------------------------
+    def _drift_cap(self, data: Data, problem: SearchProblem) -> int:
+        # P_L has L zeros, about L/2 cycles: keep it below half the lowest line
+        duration = data.span[1] - data.span[0]
+        lowest = min((t.frequency_hz(problem.kin) for t in problem.terms), default=math.inf)
+        return int(max(0, min(self.max_drift_order, math.floor(lowest * duration))))
+
+    @staticmethod
+    def _drift_order(gram: Gram, chosen: Sequence[int]) -> int:
+        """BIC over the drift order, for the selected terms (2n real samples)."""
+        n2 = 2 * gram.n
+        bic = []
+        for order in range(gram.drift_order + 1):
+            rss = max(gram.with_drift(order).rss(chosen), 1e-300)
+            bic.append(n2 * math.log(rss / n2) + 2 * order * math.log(n2))
+        return int(np.argmin(bic))
 
     # -- step 1 and 2 ------------------------------------------------------
     def _greedy(self, gram: Gram, max_terms: int) -> tuple[list[list[int]], list[float]]:
@@ -99,154 +144,264 @@ class EmbeddedSearch(SearchBackend):
     ) -> list[int]:
         selected: list[int] = []
         for step in range(1, len(path)):
-            coef = np.linalg.solve(*_sub(gram, path[step]))
+            coef = gram.fit(path[step]).coef
             if rss[step - 1] - rss[step] <= thr or not self._large(coef, step - 1):
                 break
             selected = path[step]
-        while selected:
-            base = gram.rss(selected)
-            drops = [gram.rss([j for j in selected if j != k]) - base for k in selected]
-            worst = int(np.argmin(drops))
-            if drops[worst] > thr:
-                break
-            selected = [j for k, j in enumerate(selected) if k != worst]
-        return selected
+        return _backward(gram, selected, thr)
 
     # -- step 3 ------------------------------------------------------------
-    def _peak(self, data: Data, res: np.ndarray, fs: float, exclude: Sequence[float]) -> float:
-        """Frequency (Hz, > 0) of the strongest residual line away from ``exclude``."""
-        idx = np.round(data.t * fs).astype(np.int64)
-        length = int(idx[-1]) + 1
-        full = np.zeros(length, complex)
-        full[idx] = res
-        window = np.hanning(length)
-        nfft = 1 << math.ceil(math.log2(4 * length))
-        spec = np.abs(np.fft.fft(full * window, nfft))
-        freqs = np.abs(np.fft.fftfreq(nfft, 1.0 / fs))
-        duration = length / fs
-        mask = freqs > 1.5 / duration
-        for f in exclude:
-            mask &= np.abs(freqs - f) > 1.0 / duration
-        if not mask.any():
-            return float("nan")
-        return float(freqs[np.argmax(np.where(mask, spec, -1.0))])
-
     def _refine(
-        self,
-        data: Data,
-        terms: list[Term],
-        make: Callable[[float], Term],
-        x0: float,
-        halfwidth: float,
-    ) -> tuple[float, float]:
-        """Bounded least-squares refinement of one nonlinear constant."""
-
-        aug = Augmented(data, terms)
-
-        def rss(x: float) -> float:
-            return aug.rss(make(x))
-
+        self, aug: Augmented, make: Callable[[float], Term], x0: float, half: float, floor: float
+    ) -> tuple[Term, float]:
+        """Bounded least-squares refinement of one nonlinear constant (Hz or order)."""
+        lo = max(x0 - half, floor)
+        hi = max(x0 + half, lo + 1e-3 * half)
         res = optimize.minimize_scalar(
-            rss,
-            bounds=(x0 - halfwidth, x0 + halfwidth),
+            lambda x: aug.rss(make(x)),
+            bounds=(lo, hi),
             method="bounded",
-            options={"xatol": halfwidth * 1e-3},
+            options={"xatol": half * 2e-3},
         )
-        return float(res.x), float(res.fun)
-
-    def _joint_refine(self, data: Data, kinematic: list[Term], extra: list[Term]) -> list[Term]:
-        """Refine every unexplained frequency together (variable projection)."""
-        if len(extra) < 2:
-            return extra
-
-        def rebuild(x: np.ndarray) -> list[Term]:
-            return [
-                fixed_frequency_term(v) if t.fixed_hz is not None else _order_term(v)
-                for t, v in zip(extra, x, strict=True)
-            ]
-
-        def resid(x: np.ndarray) -> np.ndarray:
-            model = fit(data, [*kinematic, *rebuild(x)])
-            r = residual(data, model)
-            return np.concatenate([r.real, r.imag])
-
-        x0 = np.array([t.fixed_hz if t.fixed_hz is not None else t.order for t in extra])
-        out = optimize.least_squares(resid, x0, x_scale=np.maximum(np.abs(x0), 1e-3) * 1e-3)
-        return rebuild(out.x)
+        return make(float(res.x)), float(res.fun)
 
     def _unexplained(
-        self, data: Data, problem: SearchProblem, terms: list[Term], thr: float, notes: list[str]
-    ) -> list[Term]:
+        self,
+        data: Data,
+        problem: SearchProblem,
+        terms: list[Term],
+        drift: int,
+        thr: float,
+        notes: list[str],
+    ) -> tuple[list[Term], list[Term]]:
+        """Kinematic terms (some added from the residual) and unexplained lines."""
         kin = problem.kin
         fs = kin.sample_rate_hz
-        duration = (data.t[-1] - data.t[0]) + 1.0 / fs
-        varying = _speed_varies(data)
         fc = abs(kin.carrier_hz)
+        duration = data.span[1] - data.span[0] + 1.0 / fs
+        revs = abs(data.theta_c[-1] - data.theta_c[0]) / (2 * math.pi)
+        cell_hz = 1.0 / duration
+        sep_hz = MIN_SEP_CYCLES * cell_hz
+        library = list(problem.terms)
+        aug = Augmented(data, terms, drift)
+        base = aug.base_fit()
+        orbit = data.w - base.coef[0] - base.drift_at(data.t)
+        orbit_rms = math.sqrt(float(np.mean(np.abs(orbit) ** 2)))
         extra: list[Term] = []
-        library = {round(t.frequency_hz(kin), 9): t for t in problem.terms}
-        for _ in range(self.max_unexplained):
-            base = fit(data, [*terms, *extra])
-            res = residual(data, base)
-            exclude = [t.frequency_hz(kin) for t in (*terms, *extra)]
-            f0 = self._peak(data, res, fs, exclude)
-            if not math.isfinite(f0):
+        tried: list[float] = []  # Hz: library lines tried, peaks refused
+        varying = _speed_varies(data) and revs > 0
+        for _ in range(2 * self.max_unexplained + 2):
+            if len(extra) >= self.max_unexplained:
                 break
-            near = [t for f, t in library.items() if abs(f - f0) < 0.5 / duration]
-            if near and near[0] not in terms:
-                # a library line the stepwise pass left out: take it as itself
-                cand, cand_rss = near[0], fit(data, [*terms, *extra, near[0]]).rss
-            else:
-                width = 1.0 / duration
-                f_hz, rss_hz = self._refine(
-                    data, [*terms, *extra], fixed_frequency_term, f0, width
-                )
-                cand, cand_rss = fixed_frequency_term(f_hz), rss_hz
-                if varying:
-                    q, rss_q = self._refine(
-                        data, [*terms, *extra], _order_term, f0 / fc, width / fc
+            res = aug.residual()
+            taken = [_hz(t, fc) for t in (*aug.base,)] + tried
+            found: list[tuple[Term, float, float]] = []  # (term, rss, peak Hz)
+            f0 = _peak_hz(data, res, fs, taken, sep_hz, DRIFT_CYCLES * cell_hz)
+            domains: list[tuple[float, Callable[[float], Term], float]] = [
+                (f0, fixed_frequency_term, 1.0)
+            ]
+            if varying:
+                q0 = _peak_order(data, res, [f / fc for f in taken], revs)
+                domains.append((q0 * fc, _order_term, fc))
+            for peak, make, unit in domains:
+                if not math.isfinite(peak):
+                    continue
+                near = [t for t in library if abs(_hz(t, fc) - peak) < sep_hz]
+                untried = [t for t in near if t not in aug.base and _hz(t, fc) not in tried]
+                if untried:  # a library line the stepwise pass left out: take it as itself
+                    lib = untried[0]
+                    found.append((lib, aug.rss(lib), _hz(lib, fc)))
+                elif not near:
+                    cand, rss = self._refine(
+                        aug, make, peak / unit, 0.5 * cell_hz / unit, DRIFT_CYCLES * cell_hz / unit
                     )
-                    if rss_q < rss_hz:
-                        cand, cand_rss = _order_term(q), rss_q
-            model = fit(data, [*terms, *extra, cand])
-            if base.rss - cand_rss <= thr or not self._large(model.coef, len(model.terms) - 1):
+                    found.append((cand, rss, peak))
+            if not found:
                 break
-            if cand.component == "unexplained":
+            cand, _, peak = min(found, key=lambda c: c[1])
+            rss, coef, cond = aug.trial(cand)
+            amp = float(np.abs(coef).max())
+            base_rss = aug.base_fit().rss
+            if base_rss - rss <= thr or amp < self.min_amplitude_m:
+                break  # the largest residual line is noise: nothing more to find
+            f = _hz(cand, fc)
+            is_extra = cand.component == "unexplained"
+            spaced = not is_extra or all(abs(f - _hz(t, fc)) >= sep_hz for t in (*library, *extra))
+            if cond > COND_MAX or not spaced or amp > orbit_rms:
+                why = "larger than the orbit" if amp > orbit_rms else "not resolved"
+                logger.info("line at %.5g Hz refused: %s", f, why)
+                if amp > orbit_rms:
+                    notes.append(
+                        f"a line at {f:.5g} Hz fitted larger than the orbit itself "
+                        f"({amp:.3g} m against an RMS of {orbit_rms:.3g} m): refused as a defect"
+                    )
+                tried.append(peak if is_extra else f)
+                continue
+            aug.add(cand)
+            if is_extra:
                 extra.append(cand)
             else:
                 notes.append(f"{cand.component} added from the residual spectrum")
                 terms = [*terms, cand]
-        return [*terms, *self._joint_refine(data, terms, extra)]
+                tried.append(f)
+        return terms, self._polish(data, terms, extra, drift, cell_hz, fc)
 
+    def _polish(
+        self,
+        data: Data,
+        terms: list[Term],
+        extra: list[Term],
+        drift: int,
+        cell_hz: float,
+        fc: float,
+    ) -> list[Term]:
+        """Refine each unexplained line again beside the others (one coordinate pass)."""
+        if len(extra) < 2:
+            return extra
+        out = list(extra)
+        for i, term in enumerate(extra):
+            aug = Augmented(data, [*terms, *out[:i], *out[i + 1 :]], drift)
+            unit = 1.0 if term.fixed_hz is not None else fc
+            make = fixed_frequency_term if term.fixed_hz is not None else _order_term
+            x0 = term.fixed_hz if term.fixed_hz is not None else term.order
+            out[i], _ = self._refine(
+                aug, make, x0, 0.25 * cell_hz / unit, DRIFT_CYCLES * cell_hz / unit
+            )
+        return out
+
+    # -- the whole search ----------------------------------------------------
     def search(self, problem: SearchProblem) -> SearchOutcome:
         data, terms = problem.data, list(problem.terms)
-        gram = Gram(data, terms)
+        cap = self._drift_cap(data, problem)
+        gram = Gram(data, terms, cap)
         path, rss = self._greedy(gram, problem.max_terms)
-        dof = data.n - (1 + 2 * len(path[-1]))
-        noise_var = rss[-1] / max(dof, 1)
+        noise_var = rss[-1] / _dof(data, len(path[-1]), cap)
         thr = self._threshold(noise_var)
         chosen = self._select(gram, path, rss, thr)
+        drift = self._drift_order(gram, chosen)
         notes: list[str] = []
-        selected_terms = self._unexplained(data, problem, [terms[j] for j in chosen], thr, notes)
-        models: list[Fit] = [gram.fit(p) for p in path]
-        kinematic = [t for t in selected_terms if t.component != "unexplained"]
-        for k in range(len(kinematic), len(selected_terms) + 1):
-            models.append(fit(data, selected_terms[:k]))
-        selected = models[-1]
-        candidates: list[Fit | Candidate] = list(models)
+        kin_terms, extra = self._unexplained(
+            data, problem, [terms[j] for j in chosen], drift, thr, notes
+        )
+        # σ again, from the model with every line in it: the unexplained lines
+        # no longer count as noise, so the test and the SEs tighten
+        final = Gram(data, [*kin_terms, *extra], drift)
+        every = list(range(len(final.terms)))
+        noise_var = final.rss(every) / _dof(data, len(every), drift)
+        thr = self._threshold(noise_var)
+        more = [terms[j] for j in self._select(gram, path, rss, thr)]
+        more = [t for t in more if t not in kin_terms]
+        if more:
+            final = Gram(data, [*kin_terms, *more, *extra], drift)
+            every = list(range(len(final.terms)))
+        keep = _backward(final, every, thr)
+        keep = self._not_too_large(data, final, keep, notes)
+        model = final.fit(keep)
+        noise_var = model.rss / _dof(data, len(keep), drift)
+        kinematic = [j for j in keep if final.terms[j].component != "unexplained"]
+        unexplained = [j for j in keep if final.terms[j].component == "unexplained"]
+        g_path = gram.with_drift(drift)
+        models: list[Fit | Candidate] = [g_path.fit(p) for p in path]
+        models += [final.fit([*kinematic, *unexplained[:k]]) for k in range(len(unexplained))]
+        models.append(model)
+        if drift:
+            d = model.drift_at(data.t)
+            notes.append(
+                f"a slow drift was fitted beside the lines and left out of them (Legendre "
+                f"order {drift}; {np.ptp(d.real) * 1e6:.3g} µm peak to peak in z, "
+                f"{np.ptp(d.imag) * 1e6:.3g} µm in y)"
+            )
         logger.info(
-            "embedded search: %d candidates, %d selected (%d unexplained)",
+            "embedded search: %d candidates, %d selected (%d unexplained), drift order %d",
             len(terms),
-            len(selected.terms),
-            len(selected_terms) - len(kinematic),
+            len(model.terms),
+            len(unexplained),
+            drift,
         )
-        return SearchOutcome(
-            models=candidates, selected=selected, noise_var=noise_var, notes=notes
-        )
+        return SearchOutcome(models=models, selected=model, noise_var=noise_var, notes=notes)
+
+    @staticmethod
+    def _not_too_large(data: Data, gram: Gram, keep: list[int], notes: list[str]) -> list[int]:
+        """Drop any term larger than the orbit itself (a defect of the fit, never output)."""
+        while keep:
+            model = gram.fit(keep)
+            orbit = data.w - model.coef[0] - model.drift_at(data.t)
+            rms = math.sqrt(float(np.mean(np.abs(orbit) ** 2)))
+            amps = [max(abs(f), abs(b)) for f, b in map(model.phasor, range(len(keep)))]
+            worst = int(np.argmax(amps))
+            if amps[worst] <= rms:
+                return keep
+            notes.append(
+                f"{gram.terms[keep[worst]].component} fitted larger than the orbit itself "
+                f"({amps[worst]:.3g} m against an RMS of {rms:.3g} m): left out as a defect"
+            )
+            keep = [j for k, j in enumerate(keep) if k != worst]
+        return keep
 
 
-def _sub(gram: Gram, indices: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
-    cols = gram.columns(indices)
-    return gram.g[np.ix_(cols, cols)], gram.b[cols]
+def _backward(gram: Gram, selected: list[int], thr: float) -> list[int]:
+    """Backward elimination: drop the least useful term while its ΔRSS is below ``thr``."""
+    while selected:
+        base = gram.rss(selected)
+        drops = [gram.rss([j for j in selected if j != k]) - base for k in selected]
+        worst = int(np.argmin(drops))
+        if drops[worst] > thr:
+            break
+        selected = [j for k, j in enumerate(selected) if k != worst]
+    return selected
+
+
+def _dof(data: Data, n_terms: int, drift: int) -> int:
+    """Complex residual degrees of freedom: offset, two per term, drift."""
+    return max(data.n - (1 + 2 * n_terms + drift), 1)
+
+
+def _folded_peak(
+    series: np.ndarray, step: float, exclude: Sequence[float], half: float, floor: float
+) -> float:
+    """Location (cycles per unit of ``step``) of the largest whirl-periodogram value.
+
+    Forward and backward whirl at the same |f| are one line; bins within
+    ``half`` of an ``exclude`` value, and at or below ``floor``, are skipped.
+    """
+    length = series.size
+    nfft = 1 << math.ceil(math.log2(4 * length))
+    spec = np.abs(np.fft.fft(series * np.hanning(length), nfft))
+    half_n = nfft // 2
+    folded = np.maximum(spec[: half_n + 1], spec[(nfft - np.arange(half_n + 1)) % nfft])
+    df = 1.0 / (nfft * step)
+    folded[: math.floor(floor / df) + 1] = -1.0
+    for f in exclude:
+        lo, hi = max(math.ceil((f - half) / df), 0), math.floor((f + half) / df)
+        if lo <= half_n:
+            folded[lo : min(hi, half_n) + 1] = -1.0
+    best = int(np.argmax(folded))
+    return float(best * df) if folded[best] >= 0 else float("nan")
+
+
+def _peak_hz(
+    data: Data, res: np.ndarray, fs: float, exclude: Sequence[float], half: float, floor: float
+) -> float:
+    """Frequency (Hz) of the strongest residual line; dropouts are zeros in the series."""
+    idx = np.round((data.t - data.t[0]) * fs).astype(np.int64)
+    full = np.zeros(int(idx[-1]) + 1, complex)
+    full[idx] = res
+    return _folded_peak(full, 1.0 / fs, exclude, half, floor)
+
+
+def _peak_order(data: Data, res: np.ndarray, exclude: Sequence[float], revs: float) -> float:
+    """Order (cycles per carrier turn) of the strongest residual line.
+
+    Computed order tracking: the residual is resampled onto a uniform grid of
+    carrier angle, where a shaft-locked line is a sharp peak at any speed.
+    """
+    u = (data.theta_c - data.theta_c[0]) / (2 * math.pi)
+    if u[-1] < 0:
+        u = -u
+    grid = np.linspace(0.0, float(u[-1]), data.n)
+    series = np.interp(grid, u, res.real) + 1j * np.interp(grid, u, res.imag)
+    cell = 1.0 / revs
+    return _folded_peak(series, grid[1] - grid[0], exclude, MIN_SEP_CYCLES * cell, 2 * cell)
 
 
 def _speed_varies(data: Data) -> bool:
