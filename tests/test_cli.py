@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import math
+import re
 from pathlib import Path
 
 import click
@@ -277,9 +279,12 @@ def test_discover_at_80_columns_keeps_every_name_whole_and_answers_first():
     assert lines[3].startswith("R² = 0.997")
     at = {key: out.index(key) for key in ("against the paper's Eqs. 4-5", "Pareto front")}
     assert at["against the paper's Eqs. 4-5"] < at["Pareto front"]
-    # E_C next to carrier_1p says where it comes from: 53.465 µm / cos 20° = 56.896 µm
+    # E_C next to carrier_1p says where it comes from: the 1p amplitude of Eqs. 4-5 fitted on
+    # the data (53.459 µm) / cos 20° = 56.890 µm
     assert "E_C is the carrier_1p amplitude / cos α" in out
-    assert "53.465 µm / cos 20° = 56.896 µm" in out
+    m = re.search(r"(\d+\.\d{3}) µm / cos 20° = (\d+\.\d{3}) µm", out)
+    assert m and float(m[2]) == pytest.approx(float(m[1]) / math.cos(math.radians(20)), abs=2e-3)
+    assert float(m[2]) == pytest.approx(56.89, abs=0.02)
 
 
 def test_batch_and_compare_at_80_columns_keep_names_whole(tmp_path):

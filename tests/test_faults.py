@@ -224,11 +224,6 @@ def test_a_name_near_the_255_byte_limit(inputs, tmp_path, kind):
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="sim/synth.py writes the run file before NAME.truth.json and leaves it when the "
-    "truth file fails: it should check both targets first (orbitsr.io.atomic.check_target)",
-)
 def test_synth_leaves_nothing_when_the_truth_file_cannot_be_written(tmp_path):
     run = _named(tmp_path, 250, ".h5")  # fits; its NAME.truth.json (258 bytes) does not
     result = CliRunner().invoke(main, ["synth", "grc-rated", "-o", str(run), "--seconds", "5"])

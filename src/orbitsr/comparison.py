@@ -127,7 +127,7 @@ def _amplitudes(
     for k, key in enumerate(_keys(terms)):
         f, b = model.phasor(k)
         amp = math.hypot(abs(f), abs(b))
-        se = math.sqrt(noise_var * model.inv_gram_diag[1 + 2 * k] / 2)
+        se = model.phasor_se(k, noise_var)[0]
         out[key] = (amp, se)
     return out
 

@@ -169,8 +169,9 @@ class Discovery:
                     "loss": e.loss,
                     "score": e.score,
                     "r2": e.r2,
+                    # the backend's own text where it gave one, as equations_ prints it
                     "expression": " ; ".join(
-                        f"{c} = {x}" for c, x in zip("zy", expression(e.model), strict=True)
+                        f"{c} = {x}" for c, x in zip("zy", self.front.expressions(e), strict=True)
                     ),
                     "components": e.components,
                 }

@@ -126,7 +126,7 @@ def _render_discovery(result: Any) -> None:
         f"residual σ = {doc['noise_m'] * 1e6:.3f} µm per channel"
     )
 
-    paper = Table(title="the paper's Eqs. 4-5 fitted on the data", title_justify="left")
+    paper = Table(title="against the paper's Eqs. 4-5, fitted on the data", title_justify="left")
     paper.add_column("term", no_wrap=True)
     for col in ("", "µm", "± µm", "", "rad", "± rad"):
         paper.add_column(col, justify="right" if col else "left", no_wrap=True)

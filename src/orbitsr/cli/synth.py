@@ -38,9 +38,10 @@ class Length(click.ParamType):
         except ValueError:
             self.fail(f"'{value}' is not a length: write e.g. 2um, 0.002mm or 2e-6", param, ctx)
         if not (0.0 <= metres <= 1e-3):
+            # a bare number read as metres suggests µm; one with a unit suggests nothing
+            hint = f" Did you mean {value}um?" if factor == 1.0 and text == number else ""
             self.fail(
-                f"{value} is {metres:g} m of probe noise: expected 0 to 1 mm. "
-                f"Did you mean {value}um?",
+                f"{value} is {metres:g} m of probe noise: expected 0 to 1 mm.{hint}",
                 param,
                 ctx,
             )

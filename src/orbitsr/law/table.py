@@ -258,16 +258,16 @@ def law_table(
         z = amp / np.sqrt(var[:, j, :])
         if not ((z >= PRESENT_Z) & (amp >= PRESENT_M)).any():
             continue
-        d = int(np.argmax(amp.mean(axis=0)))
+        dom = int(np.argmax(amp.mean(axis=0)))
         comps.append(
             ComponentData(
                 component=line_key(term),
                 frequency_hz=float(term.frequency_hz(kin)),
                 order=float(term.order),
-                whirl=("forward", "backward")[d],
-                phasor=phasors[:, j, d].copy(),
-                var=var[:, j, d].copy(),
-                other_amplitude_m=amp[:, 1 - d].copy(),
+                whirl=("forward", "backward")[dom],
+                phasor=phasors[:, j, dom].copy(),
+                var=var[:, j, dom].copy(),
+                other_amplitude_m=amp[:, 1 - dom].copy(),
             )
         )
     if not comps:

@@ -88,6 +88,10 @@ def synth(
     target = Path(path)
     if target.exists() and not overwrite:
         raise OrbitsrError(f"{target} exists; pass --force to overwrite it")
+    from orbitsr.io.atomic import check_target
+
+    for out in (target, truth_path(target)):  # before the simulation, not after it
+        check_target(out)
     if seconds is not None and seconds <= 0:
         raise OrbitsrError(f"--seconds must be > 0, got {seconds}")
     if probe_noise_um is not None and probe_noise_um < 0:

@@ -78,16 +78,14 @@ class TermStats:
 def term_stats(model: Fit, noise_var: float) -> list[TermStats]:
     """Phasors and standard errors of every term of ``model``.
 
-    With white circular noise of E|n|² = ``noise_var`` per sample, a complex
-    coefficient has variance noise_var·(ΦᴴΦ)⁻¹ₖₖ, split evenly between its
-    radial (amplitude) and tangential (phase) parts. For a term alone over N
-    samples that is σ/√N, σ the noise per channel: the Cramér–Rao bound.
+    The per-axis SE is :meth:`Fit.phasor_se`'s (white noise, the Cramér–Rao
+    bound), split evenly between the radial (amplitude) and tangential (phase)
+    parts.
     """
     out = []
     for k in range(len(model.terms)):
         f, b = model.phasor(k)
-        se_f = float(np.sqrt(noise_var * model.inv_gram_diag[1 + 2 * k] / 2))
-        se_b = float(np.sqrt(noise_var * model.inv_gram_diag[2 + 2 * k] / 2))
+        se_f, se_b = model.phasor_se(k, noise_var)
         out.append(
             TermStats(
                 forward=complex(f),
