@@ -25,11 +25,23 @@ if TYPE_CHECKING:
 
     from orbitsr.run import Run
 
-__all__ = ["Kinematics", "Source", "carrier_angle", "source_ratios"]
+__all__ = ["FRAMES", "Kinematics", "Source", "alias_hz", "carrier_angle", "source_ratios"]
 
 logger = logging.getLogger(__name__)
 
 TWO_PI = 2.0 * math.pi
+# Where the sun probes are mounted (the run file's /sun frame attribute).
+FRAMES = ("carrier", "fixed")
+
+
+def alias_hz(frequency_hz: float, sample_rate_hz: float) -> float:
+    """Frequency at which a line is seen when sampled at ``sample_rate_hz``.
+
+    |f − k·f_s| with k the nearest integer to f/f_s: in [0, f_s/2]. Without an
+    anti-alias filter, a line above Nyquist is sampled exactly as this alias.
+    """
+    f = abs(frequency_hz)
+    return abs(f - round(f / sample_rate_hz) * sample_rate_hz)
 
 
 @dataclass(frozen=True)
@@ -131,6 +143,10 @@ class Kinematics:
         Main-shaft (carrier) speed, rad/s.
     sample_rate_hz : float
     n_samples : int
+    frame : {"carrier", "fixed"}
+        Where the sun probes are mounted: on the carrier (the orders of
+        :func:`source_ratios`) or on the housing (each forward whirl one order
+        up, each backward one down; ``docs/kinematics.md``).
 
     Examples
     --------
@@ -147,7 +163,14 @@ class Kinematics:
         carrier_speed: np.ndarray | float,
         sample_rate_hz: float,
         n_samples: int,
+        frame: str = "carrier",
     ) -> None:
+        if frame not in FRAMES:
+            raise KinematicsError(
+                f"unknown probe frame '{frame}': expected 'carrier' or 'fixed'."
+                + did_you_mean(frame, FRAMES)
+            )
+        self.frame = frame
         self.gearbox = gearbox
         self.sample_rate_hz = float(sample_rate_hz)
         self.n_samples = int(n_samples)
@@ -165,7 +188,7 @@ class Kinematics:
         """Kinematics of ``run`` from its gearbox and measured main-shaft speed."""
         speed = run.data["/speed/main_shaft"]
         w: np.ndarray | float = float(speed) if speed.ndim == 0 else speed
-        return cls(run.gearbox, w, run.sample_rate_hz, run.n_samples)
+        return cls(run.gearbox, w, run.sample_rate_hz, run.n_samples, run.sun_frame)
 
     def source(self, name: str) -> Source:
         """The :class:`Source` called ``name``."""

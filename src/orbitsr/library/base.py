@@ -11,6 +11,14 @@ z = Σ A cos(q θ_C + φ) and y = Σ A' sin(q θ_C + φ'), which is both of the
 paper's Y/Z conventions: Eqs. 4-5 are forward circles, Eqs. 1-2 backward ones.
 A term that no kinematic source explains runs at a fixed frequency instead
 (``Term.fixed_hz``).
+
+Each of a term's two columns carries one physical whirl (:class:`Whirl`). In
+the carrier frame both are the same source; for housing-fixed probes the
+forward whirl of order q shows at q + 1 and the backward one at q − 1, so one
+column pair can hold the whirls of two sources (``docs/kinematics.md``).
+A term's :meth:`Term.frequency_hz` is where it is *seen*: a line above
+Nyquist is seen at its alias, and :meth:`Term.true_hz` is its physical
+frequency.
 """
 
 from __future__ import annotations
@@ -22,9 +30,34 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-from orbitsr.kinematics import Kinematics
+from orbitsr.kinematics import Kinematics, alias_hz
 
-__all__ = ["RegressorLibrary", "Term", "TermLibrary"]
+__all__ = ["RegressorLibrary", "Term", "TermLibrary", "Whirl", "display_name"]
+
+
+@dataclass(frozen=True)
+class Whirl:
+    """The physical whirl one column of a term carries.
+
+    Attributes
+    ----------
+    label : str
+        Source label (``sun_2p``, ``mesh_sideband``, ...).
+    carrier_order : float
+        Its order in the carrier frame (0 for a carrier-fixed offset).
+    direction : int
+        +1 forward, -1 backward, in the carrier frame.
+    parent : str or None
+        For a modulation sideband, the label of the line it modulates.
+    sideband_order : int
+        k of a ±k·1p sideband (0 otherwise).
+    """
+
+    label: str
+    carrier_order: float
+    direction: int
+    parent: str | None = None
+    sideband_order: int = 0
 
 
 @dataclass(frozen=True)
@@ -44,6 +77,15 @@ class Term:
         Cycles per carrier revolution (> 0) for kinematic terms.
     fixed_hz : float or None
         Frequency of a term that is not locked to the shaft.
+    parent : str or None
+        For a modulation sideband (``component`` = ``<parent>_sideband``),
+        the line it modulates.
+    sideband_order : int
+        k of a ±k·1p sideband, signed (0 otherwise).
+    whirls : (Whirl or None, Whirl or None) or None
+        What the forward and backward columns carry when they are not both
+        this term's own source (housing-fixed probes); None marks a column
+        no kinematic source predicts.
     """
 
     name: str
@@ -51,6 +93,15 @@ class Term:
     parts: tuple[tuple[str, int], ...]
     order: float
     fixed_hz: float | None = None
+    parent: str | None = None
+    sideband_order: int = 0
+    whirls: tuple[Whirl | None, Whirl | None] | None = None
+
+    def whirl(self, column: int) -> Whirl | None:
+        """The whirl the forward (0) or backward (1) column carries."""
+        if self.whirls is not None:
+            return self.whirls[column]
+        return Whirl(self.component, self.order, 1 - 2 * column, self.parent, self.sideband_order)
 
     @property
     def nodes(self) -> int:
@@ -66,11 +117,20 @@ class Term:
         n += sum(2 for _, k in self.parts if abs(k) != 1)
         return n
 
-    def frequency_hz(self, kin: Kinematics) -> float:
-        """Mean frequency of the term in ``kin``'s run."""
+    def true_hz(self, kin: Kinematics) -> float:
+        """Mean physical frequency of the term in ``kin``'s run."""
         if self.fixed_hz is not None:
             return self.fixed_hz
         return self.order * abs(kin.carrier_hz)
+
+    def frequency_hz(self, kin: Kinematics) -> float:
+        """Mean frequency at which the term is seen: its alias if above Nyquist."""
+        return alias_hz(self.true_hz(kin), kin.sample_rate_hz)
+
+    def aliased_from_hz(self, kin: Kinematics) -> float | None:
+        """The physical frequency of a term seen at an alias, else None."""
+        f = self.true_hz(kin)
+        return f if f > kin.sample_rate_hz / 2 else None
 
     def phase(self, theta_c: np.ndarray, t: np.ndarray) -> np.ndarray:
         """The term's angle at every sample (0 at t = 0), rad."""
@@ -86,6 +146,18 @@ class Term:
         for source, k in self.parts:
             expr += k * sp.Symbol(kin.source(source).symbol)
         return expr
+
+
+def display_name(term: Term) -> str:
+    """A unique readable name: sidebands get their side and order.
+
+    ``mesh_sideband`` at +1p is ``mesh_sideband_plus_1p`` (the gap
+    diagnosis' naming), ``sun_2p_sideband`` at -1p ``sun_2p_sideband_minus_1p``.
+    """
+    k = term.sideband_order
+    if k == 0:
+        return term.component
+    return f"{term.component}_{'plus' if k > 0 else 'minus'}_{abs(k)}p"
 
 
 def _key(term: Term) -> tuple[str, float]:
