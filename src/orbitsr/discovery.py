@@ -21,8 +21,9 @@ import pandas as pd
 from orbitsr.exceptions import DiscoverError
 from orbitsr.io.jsonout import dump_json
 from orbitsr.kinematics import Kinematics
-from orbitsr.library.base import RegressorLibrary, Term
+from orbitsr.library.base import RegressorLibrary, Term, display_name
 from orbitsr.library.kinematic import PAPER_COMPONENTS, KinematicLibrary, component_label
+from orbitsr.library.modulation import as_sideband, modulation, term_labels
 from orbitsr.pareto import ParetoFront, expression
 from orbitsr.run import Run
 from orbitsr.search import get_engine
@@ -110,7 +111,15 @@ class Discovery:
     def _terms(self) -> list[dict[str, Any]]:
         kin = self.kinematics
         out = []
-        for k, term in enumerate(self.selected.terms):
+        terms = list(self.selected.terms)
+        span = self.n_samples_used / kin.sample_rate_hz
+        for k, term in enumerate(terms):
+            if term.component == "unexplained":
+                # a line at a selected line ± k·1p is that line's modulation
+                terms[k] = as_sideband(term, terms, kin, RESOLUTION_CYCLES / span) or term
+        pairs = [(s.forward, s.backward) for s in self.stats]
+        mods = modulation(terms, pairs, [s.forward_se for s in self.stats])
+        for k, term in enumerate(terms):
             s = self.stats[k]
             row: dict[str, Any] = {
                 "component": term.component,
@@ -125,6 +134,9 @@ class Discovery:
                 "backward_phase_rad": float(np.angle(s.backward)),
                 "r2_drop": self.r2_drop[k],
             }
+            row.update(term_labels(term, pairs[k], kin))
+            if row["component"] in mods and "parent" not in row:
+                row["modulation"] = mods[row["component"]]
             if term.component == "unexplained":
                 row["nearest"] = nearest_source(kin, term.frequency_hz(kin))
                 row["locked_to"] = "time" if term.fixed_hz is not None else "shaft"
@@ -257,14 +269,21 @@ def _without_drift(data: Data, model: Fit) -> tuple[Data, Fit]:
 def _candidates(
     terms: list[Term], kin: Kinematics, duration: float, notes: list[str]
 ) -> list[Term]:
-    """Drop terms above Nyquist or unresolvable; refuse if the paper's sources clash."""
+    """Seek lines above Nyquist at their alias, drop unresolvable ones.
+
+    Refuses a run too short to separate two of the paper's sources.
+    """
     nyquist = kin.sample_rate_hz / 2
     kept: list[Term] = []
+    aliases: list[str] = []
     for term in terms:
-        f = term.frequency_hz(kin)
-        if f >= nyquist:
+        f = term.frequency_hz(kin)  # where it is seen: the alias of a line above Nyquist
+        aliased = term.aliased_from_hz(kin)
+        if 2 * (nyquist - f) * duration < RESOLUTION_CYCLES:
+            # at Nyquist e^{+iφ} and e^{-iφ} are one column: the whirls cannot be told apart
             notes.append(
-                f"{term.component} ({f:.3f} Hz) is above Nyquist ({nyquist:g} Hz): left out"
+                f"{term.component} ({term.true_hz(kin):.3f} Hz) is seen at Nyquist "
+                f"({nyquist:g} Hz): left out"
             )
             continue
         clash = next(
@@ -275,12 +294,16 @@ def _candidates(
         elif clash is not None:
             clash_name = clash.component
         else:
+            if aliased is not None:
+                aliases.append(f"{display_name(term)} {aliased:.3f} -> {f:.3f} Hz")
             kept.append(term)
             continue
         other_f = 0.0 if clash is None else clash.frequency_hz(kin)
         need = RESOLUTION_CYCLES / max(abs(f - other_f), 1e-12)
-        if term.component in PAPER_COMPONENTS and (
-            clash is None or clash.component in PAPER_COMPONENTS
+        if (
+            term.component in PAPER_COMPONENTS
+            and aliased is None
+            and (clash is None or clash.component in PAPER_COMPONENTS)
         ):
             raise DiscoverError(
                 f"the run is too short to separate {term.component} ({f:.4g} Hz) from "
@@ -290,6 +313,11 @@ def _candidates(
         notes.append(
             f"{term.component} ({f:.4g} Hz) left out: within the resolution of "
             f"{clash_name}; a run of {need:.4g} s would separate them"
+        )
+    if aliases:
+        notes.append(
+            f"above Nyquist ({nyquist:g} Hz), sought at their aliases (no anti-alias filter "
+            "assumed): " + ", ".join(aliases)
         )
     return kept
 
