@@ -260,3 +260,14 @@ def test_an_unexplained_line_at_a_line_plus_1p_is_its_sideband():
     got = as_sideband(near, [sun2, near], kin, resolution_hz=0.01)
     assert got is not None and got.component == "sun_2p_sideband" and got.sideband_order == 1
     assert as_sideband(far, [sun2, far], kin, resolution_hz=0.01) is None
+
+
+def test_nearest_source_looks_where_lines_are_seen():
+    from orbitsr.discovery import nearest_source
+
+    fixed = Kinematics(GRC, 22.1 * RPM, FS, 100, "fixed")
+    near = nearest_source(fixed, (SUN2 + 1) * fixed.carrier_hz + 0.01)
+    assert near["component"] == "sun_2p"
+    assert near["difference_hz"] == pytest.approx(0.01)
+    fast = Kinematics(GRC, 33.0 * RPM, FS, 100)
+    assert nearest_source(fast, 45.6)["component"] == "mesh"

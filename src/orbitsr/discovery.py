@@ -20,7 +20,7 @@ import pandas as pd
 
 from orbitsr.exceptions import DiscoverError
 from orbitsr.io.jsonout import dump_json
-from orbitsr.kinematics import Kinematics
+from orbitsr.kinematics import Kinematics, alias_hz
 from orbitsr.library.base import RegressorLibrary, Term, display_name
 from orbitsr.library.kinematic import PAPER_COMPONENTS, KinematicLibrary, component_label
 from orbitsr.library.modulation import as_sideband, modulation, term_labels
@@ -220,18 +220,26 @@ class Discovery:
 
 
 def nearest_source(kin: Kinematics, frequency_hz: float, max_harmonic: int = 8) -> dict[str, Any]:
-    """The kinematic line (source × harmonic) closest to ``frequency_hz``."""
+    """The kinematic line (source × harmonic) seen closest to ``frequency_hz``.
+
+    Lines are compared where they are seen: at their alias above Nyquist, and
+    for housing-fixed probes one order up (forward) or down (backward).
+    """
     best: dict[str, Any] = {}
+    shifts = (1.0, -1.0) if kin.frame == "fixed" else (0.0,)
+    fc = abs(kin.carrier_hz)
     for name in kin.sources:
         for h in range(1, max_harmonic + 1):
-            f = kin.frequency_hz(name, h)
-            if not best or abs(f - frequency_hz) < abs(best["frequency_hz"] - frequency_hz):
-                best = {
-                    "component": component_label(name, h),
-                    "source": name,
-                    "harmonic": h,
-                    "frequency_hz": f,
-                }
+            q = abs(kin.source(name).ratio) * h
+            for shift in shifts:
+                f = alias_hz(abs(q + shift) * fc, kin.sample_rate_hz)
+                if not best or abs(f - frequency_hz) < abs(best["frequency_hz"] - frequency_hz):
+                    best = {
+                        "component": component_label(name, h),
+                        "source": name,
+                        "harmonic": h,
+                        "frequency_hz": f,
+                    }
     best["difference_hz"] = frequency_hz - best["frequency_hz"]
     return best
 
