@@ -154,8 +154,9 @@ def test_an_injected_fault_is_one_line_naming_the_target(
     before = digests(inputs.values())
     if stage == "create":
         monkeypatch.setattr(os, "open", failing_open)
-    else:
+    else:  # the last step: a rename, or a link where no file may be replaced
         monkeypatch.setattr(os, "replace", failing_replace)
+        monkeypatch.setattr(os, "link", failing_replace)
     result = CliRunner().invoke(main, args)
     monkeypatch.undo()
     assert result.exit_code == 2, result.output
@@ -362,3 +363,35 @@ def test_a_file_size_limit_during_an_hdf5_write(inputs, tmp_path, kind):
         assert_one_error(out.stderr, str(target), "ulimit -f")
         assert list(tmp_path.iterdir()) == []
     assert digests(inputs.values()) == before
+
+
+def test_an_output_that_appears_while_writing_is_left_alone(tmp_path):
+    from orbitsr.io.atomic import TargetExistsError, atomic_path
+
+    target = tmp_path / "out.json"
+    with (
+        pytest.raises(TargetExistsError, match="appeared while"),
+        atomic_path(target, exclusive=True) as tmp,
+    ):
+        tmp.write_text("mine")
+        target.write_text("theirs")  # another command, meanwhile
+    assert target.read_text() == "theirs"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.json"]
+
+
+def test_two_synths_to_one_path_at_once_one_wins(tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "x.h5"
+    cmd = [sys.executable, "-m", "orbitsr.cli", "synth", "grc-rated", "-o", str(out)]
+    procs = [
+        subprocess.Popen([*cmd, "--seconds", "60"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        for _ in range(2)
+    ]
+    errors = [p.communicate(timeout=120)[1].decode() for p in procs]
+    codes = sorted(p.returncode for p in procs)
+    assert codes == [0, 2], errors
+    assert any("exists" in e or "appeared while" in e for e in errors)
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == ["x.h5", "x.truth.json"]

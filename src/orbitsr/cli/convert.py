@@ -67,7 +67,7 @@ def convert(
     if output.exists() and not force:
         raise OrbitsrError(f"{output} exists; pass --force to overwrite it")
     run, notes = run_convert(source, load_map(map_path), resample_hz=resample_hz, name=str(output))
-    write_run(run, output)
+    write_run(run, output, exclusive=not force)
     con = _console()
     con.print(
         f"wrote [bold]{output}[/bold]: {run.n_samples} samples at {run.sample_rate_hz:g} Hz, "

@@ -14,9 +14,12 @@ import secrets
 from collections.abc import Iterator
 from pathlib import Path
 
+from orbitsr.exceptions import OrbitsrError
+
 __all__ = [
     "NAME_MAX",
     "OutputError",
+    "TargetExistsError",
     "atomic_path",
     "check_target",
     "remove_partial_files",
@@ -30,6 +33,17 @@ _RANDOM = 8  # characters of randomness in a temporary name
 
 # Temporary files being written now, for a signal handler to remove.
 _ACTIVE: set[Path] = set()
+
+
+class TargetExistsError(OrbitsrError):
+    """An output that appeared while it was being written, without ``--force``."""
+
+    def __init__(self, target: Path) -> None:
+        super().__init__(
+            f"{target} appeared while this command was writing it (another command wrote it "
+            "meanwhile?): it is left as it is; pass --force to replace it"
+        )
+        self.target = target
 
 
 class OutputError(OSError):
@@ -123,10 +137,13 @@ def _as_output_error(exc: OSError, target: Path, tmp_path: Path | None) -> OSErr
 
 
 @contextlib.contextmanager
-def atomic_path(target: str | os.PathLike[str]) -> Iterator[Path]:
+def atomic_path(target: str | os.PathLike[str], *, exclusive: bool = False) -> Iterator[Path]:
     """Yield a temporary path beside ``target``; rename it onto ``target`` on success.
 
     On an exception the temporary file is removed and ``target`` is untouched.
+    With ``exclusive`` the finished file is linked to ``target`` only if no file
+    is there (an atomic no-clobber): of two writers started at once without
+    ``--force``, one wins and the other fails instead of replacing it.
 
     Raises
     ------
@@ -160,7 +177,22 @@ def atomic_path(target: str | os.PathLike[str]) -> Iterator[Path]:
         else:
             raise OutputError(errno.EEXIST, target)
         yield tmp_path
-        os.replace(tmp_path, target)
+        if exclusive:
+            try:
+                os.link(tmp_path, target)
+            except FileExistsError:
+                raise TargetExistsError(target) from None
+            except OSError as exc:
+                if exc.errno not in (errno.EPERM, errno.EOPNOTSUPP, errno.EXDEV):
+                    raise
+                # no hard links here (some network filesystems): check, then rename
+                if target.exists():
+                    raise TargetExistsError(target) from None
+                os.replace(tmp_path, target)
+            else:
+                tmp_path.unlink()
+        else:
+            os.replace(tmp_path, target)
     except BaseException as exc:
         if tmp_path is not None:
             with contextlib.suppress(OSError):
@@ -175,7 +207,9 @@ def atomic_path(target: str | os.PathLike[str]) -> Iterator[Path]:
             _ACTIVE.discard(tmp_path)
 
 
-def write_text_atomic(target: str | os.PathLike[str], text: str) -> None:
-    """Write ``text`` (UTF-8) to ``target`` atomically."""
-    with atomic_path(target) as tmp:
+def write_text_atomic(
+    target: str | os.PathLike[str], text: str, *, exclusive: bool = False
+) -> None:
+    """Write ``text`` (UTF-8) to ``target`` atomically (never over a file, if ``exclusive``)."""
+    with atomic_path(target, exclusive=exclusive) as tmp:
         tmp.write_text(text, encoding="utf-8")

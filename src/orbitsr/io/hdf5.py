@@ -440,6 +440,7 @@ def write_run(
     path: str | os.PathLike[str],
     *,
     truth: Mapping[str, Any] | None = None,
+    exclusive: bool = False,
 ) -> Path:
     """Write ``run`` to ``path`` as a run file (SI units, format version 1).
 
@@ -453,6 +454,9 @@ def write_run(
     truth : mapping, optional
         JSON-serialisable ground truth (the simulator's), stored as the
         ``json`` attribute of a ``/truth`` group, which readers ignore.
+    exclusive : bool
+        Never replace a file: if one appeared at ``path`` while writing, fail
+        (:class:`~orbitsr.io.atomic.TargetExistsError`) and leave it.
 
     Returns
     -------
@@ -468,7 +472,7 @@ def write_run(
     target = Path(path)
     # Built in memory, then written by Python: HDF5 never meets a full disk itself,
     # where it floods stderr from its destructors and can crash (issue 19 item 9).
-    with atomic_path(target) as tmp:
+    with atomic_path(target, exclusive=exclusive) as tmp:
         image = _file_image(run, truth)
         with open(tmp, "wb") as fh:
             fh.write(image)

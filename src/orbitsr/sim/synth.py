@@ -104,8 +104,11 @@ def synth(
         probe_noise_um=probe_noise_um,
     )
     result.run.name = str(target)
-    write_run(result.run, target, truth=result.truth)
+    # without overwrite, never over a file another synth wrote meanwhile
+    write_run(result.run, target, truth=result.truth, exclusive=not overwrite)
     write_text_atomic(
-        truth_path(target), json.dumps(result.truth, indent=2, sort_keys=True) + "\n"
+        truth_path(target),
+        json.dumps(result.truth, indent=2, sort_keys=True) + "\n",
+        exclusive=not overwrite,
     )
     return result
