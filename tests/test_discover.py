@@ -18,8 +18,10 @@ from orbitsr import Kinematics, Run
 from orbitsr.cli import main
 from orbitsr.discovery import DiscoverError, discover
 from orbitsr.io import write_run
+from orbitsr.library import KinematicLibrary
 from orbitsr.sim import load_case, simulate
 from tests.conftest import GRC, RPM
+from tests.independent.lawgen import carrier_angle
 
 SIGMA = 2e-6
 
@@ -250,7 +252,7 @@ def test_json_contract_and_determinism(grc_rated, tmp_path):
     sim, result = grc_rated
     doc = json.loads(result.to_json(tmp_path / "d.json"))
     assert doc["schema"] == "orbitsr.discover/1"
-    for key in ("run", "engine", "seconds", "kinematics", "r2", "terms", "pareto", "analytic"):
+    for key in ("run", "engine", "provenance", "kinematics", "r2", "terms", "pareto", "analytic"):
         assert key in doc
     for key in ("carrier_hz", "sun_hz", "sun_rel_carrier_hz", "planet_rel_carrier_hz", "mesh_hz"):
         assert key in doc["kinematics"]
@@ -271,8 +273,8 @@ def test_json_contract_and_determinism(grc_rated, tmp_path):
     assert set(analytic["parameters"]) >= {"E_C", "theta_C", "E_M", "theta_M", "E_S", "theta_S"}
     assert set(analytic["simplest_above_0_97"]) == {"complexity", "components"}
     again = json.loads(discover(sim.run).to_json())
-    doc.pop("seconds")
-    again.pop("seconds")
+    doc.pop("provenance")  # wall time: how it was made
+    again.pop("provenance")
     assert again == doc
 
 
@@ -344,3 +346,159 @@ def test_cli_too_short_run_exits_2(tmp_path):
     assert result.exit_code == 2
     assert result.stderr.startswith("Error: the run is too short")
     assert not (tmp_path / "x.json").exists()
+
+
+# -- baseline, unexplained lines, varying speed (issue 16 items 1, 2, 4) ---------
+#
+# Signals are written here with numpy (angles from tests/independent/lawgen.py,
+# an orbitsr-free integration of the speed), not through orbitsr.sim. White
+# noise of σ per axis over N samples gives a single axis's amplitude an SE of
+# σ·sqrt(2/N) (Cramér–Rao); a whirl phasor, seen on both axes, σ/√N per
+# component, which is the JSON's amplitude_se_m. With coloured noise of
+# two-sided spectrum S(f) per axis (E|n|² per sample for white noise = 2σ²),
+# the phasor SE at f is sqrt(S(f)/N). Amplitudes must agree within 4 SE.
+
+T_RUN = 300.0
+FS = 100.0
+
+
+def numpy_run(w: np.ndarray, speed: np.ndarray | float, name: str = "numpy") -> Run:
+    speed_data = np.full(w.size, speed) if np.isscalar(speed) else np.asarray(speed)
+    return Run(
+        gearbox=GRC,
+        sample_rate_hz=FS,
+        data={"/sun/y": w.imag, "/sun/z": w.real, "/speed/main_shaft": speed_data},
+        name=name,
+    )
+
+
+def kinematic_orbit(theta: np.ndarray) -> tuple[np.ndarray, dict[str, complex]]:
+    """1p, 2p and sun 2p, forward whirl, and their true forward phasors."""
+    want = {"carrier_1p": 40e-6 * np.exp(0.3j), "main_shaft_2p": 15e-6j, "sun_2p": 5e-6 + 0j}
+    orders = {"carrier_1p": 1.0, "main_shaft_2p": 2.0, "sun_2p": SUN2}
+    w = sum(a * np.exp(1j * orders[c] * theta) for c, a in want.items())
+    return np.asarray(w), want
+
+
+def ar1(rng: np.random.Generator, n: int, sd: float, rho: float) -> np.ndarray:
+    """Stationary complex AR(1) noise, sd per axis."""
+    e = sd * math.sqrt(1 - rho**2) * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
+    out = np.empty(n, complex)
+    out[0] = sd * (rng.standard_normal() + 1j * rng.standard_normal())
+    for k in range(1, n):  # 30 000 samples: fast enough
+        out[k] = rho * out[k - 1] + e[k]
+    return out
+
+
+def phasor_se(n: int, sigma: float, rho: float, f_hz: float) -> float:
+    """σ/√N for white noise; sqrt(S(f)/N) for AR(1) with coefficient rho."""
+    colour = (1 - rho**2) / abs(1 - rho * np.exp(-2j * np.pi * f_hz / FS)) ** 2
+    return sigma * math.sqrt(colour / n)
+
+
+def assert_phasors(result, want: dict[str, complex], se_at) -> None:
+    rows = {r["component"]: r for r in result.to_dict()["terms"]}
+    for comp, fwd in want.items():
+        row = rows[comp]
+        tol = 4 * se_at(row["frequency_hz"])
+        assert abs(row["amplitude_m"] - abs(fwd)) <= tol, (comp, row["amplitude_m"], tol)
+        assert row["backward_amplitude_m"] <= tol, (comp, row["backward_amplitude_m"], tol)
+
+
+@pytest.mark.parametrize("rho", [0.0, 0.8])
+def test_drift_offset_and_dropouts_are_baseline_never_lines(rho):
+    """The issue's case: three 'unexplained' lines at 0.009-0.011 Hz of 0.07-10 m."""
+    rng = np.random.default_rng(7)
+    n = round(T_RUN * FS)
+    t = np.arange(n) / FS
+    w0 = 22.1 * RPM
+    w, want = kinematic_orbit(w0 * t)
+    w = w + (120e-6 - 40e-6j)  # DC offset of the probes
+    w = w + 25e-6 * (1 - np.exp(-t / 90)) + 10e-6j * t / T_RUN + 6e-6 * np.sin(np.pi * t / T_RUN)
+    w = w + ar1(rng, n, SIGMA, rho)
+    drop = rng.random(n) < 0.02
+    w[drop] = np.nan + 1j * np.nan
+    w.real[rng.random(n) < 0.002] = np.nan  # a few dropouts on one channel only
+    result = discover(numpy_run(w, w0))
+    doc = result.to_dict()
+    comps = [r["component"] for r in doc["terms"]]
+    assert sorted(comps) == sorted(want), comps
+    assert all(r["frequency_hz"] > 2 / T_RUN for r in doc["terms"])
+    n_used = result.n_samples_used
+    assert n_used < 0.98 * n + 100
+    assert_phasors(result, want, lambda f: phasor_se(n_used, SIGMA, rho, f))
+    assert any("drift" in note for note in result.notes)
+    if rho == 0.0:  # σ per axis: its estimator scatters by 1/sqrt(2N) ≈ 0.4 %
+        assert doc["noise_m"] == pytest.approx(SIGMA, rel=0.03)
+
+
+def test_a_decaying_line_never_becomes_cancelling_lines():
+    """The issue's case: e^{-t/15} at 3.1 Hz became four lines 0.0002 Hz apart of 2.47 m."""
+    rng = np.random.default_rng(8)
+    n = round(T_RUN * FS)
+    t = np.arange(n) / FS
+    w0 = 22.1 * RPM
+    w, want = kinematic_orbit(w0 * t)
+    w = w + 20e-6 * np.exp(-t / 15) * np.exp(2j * np.pi * 3.1 * t)
+    w = w + SIGMA * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
+    result = discover(numpy_run(w, w0))
+    rows = result.to_dict()["terms"]
+    odd = [r for r in rows if r["component"] == "unexplained"]
+    assert 1 <= len(odd) <= 4
+    rms = float(np.sqrt(np.mean(np.abs(w - w.mean()) ** 2)))
+    kin = result.kinematics
+    library = [t.frequency_hz(kin) for t in KinematicLibrary().terms(kin)]
+    for k, r in enumerate(odd):
+        assert max(r["amplitude_m"], r["backward_amplitude_m"]) < min(rms, 20e-6)
+        assert abs(r["frequency_hz"] - 3.1) < 0.05  # where the transient's power is
+        for other in odd[k + 1 :]:
+            assert abs(r["frequency_hz"] - other["frequency_hz"]) >= 1.5 / T_RUN
+        assert min(abs(r["frequency_hz"] - f) for f in library) >= 1.5 / T_RUN
+    # the transient is not white noise: the kinematic lines keep the white-noise SE
+    se = SIGMA / math.sqrt(n)
+    assert_phasors(result, want, lambda f: se)
+
+
+def test_noise_is_estimated_with_the_unexplained_line_in_the_model():
+    """The issue: σ reported as 4.68 µm against a true 1.99 µm, with an unexplained line."""
+    rng = np.random.default_rng(9)
+    n = round(T_RUN * FS)
+    t = np.arange(n) / FS
+    w0 = 22.1 * RPM
+    w, want = kinematic_orbit(w0 * t)
+    w = w + 6e-6 * np.exp(2j * np.pi * 3.1 * t)
+    w = w + SIGMA * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
+    result = discover(numpy_run(w, w0))
+    doc = result.to_dict()
+    assert [r["component"] for r in doc["terms"]].count("unexplained") == 1
+    # the estimator's own scatter is 1/sqrt(2N) ≈ 0.4 %; the issue asks for 10 %
+    assert doc["noise_m"] == pytest.approx(SIGMA, rel=0.03)
+    for row in doc["terms"]:  # and the SEs are the Cramér-Rao bound at the true σ
+        assert row["amplitude_se_m"] == pytest.approx(SIGMA / math.sqrt(n), rel=0.05)
+    assert_phasors(result, want, lambda f: SIGMA / math.sqrt(n))
+
+
+def test_speed_ramp_tells_shaft_locked_from_time_locked_lines():
+    """±15 % ramp: an order-7.37 line (2.3-3.1 Hz) and a fixed 3.1 Hz line both found."""
+    rng = np.random.default_rng(10)
+    n = round(T_RUN * FS)
+    t = np.arange(n) / FS
+    rpm = 22.1 * (0.85 + 0.30 * t / T_RUN)
+    theta = carrier_angle(rpm, FS)
+    w, want = kinematic_orbit(theta)
+    q_odd, f_odd = 7.37, 3.1  # no library order within 0.03 / no line within 0.02 Hz
+    w = w + 3e-6 * np.exp(1j * q_odd * theta) + 2e-6 * np.exp(-2j * np.pi * f_odd * t)
+    w = w + SIGMA * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
+    result = discover(numpy_run(w, rpm * RPM))
+    rows = result.to_dict()["terms"]
+    odd = {r["locked_to"]: r for r in rows if r["component"] == "unexplained"}
+    assert set(odd) == {"shaft", "time"}, rows
+    se = SIGMA / math.sqrt(n)
+    shaft, time_locked = odd["shaft"], odd["time"]
+    assert shaft["order"] == pytest.approx(q_odd, abs=1e-3)
+    assert shaft["amplitude_m"] == pytest.approx(3e-6, abs=4 * se)
+    assert time_locked["frequency_hz"] == pytest.approx(f_odd, abs=1e-4)
+    assert time_locked["backward_amplitude_m"] == pytest.approx(2e-6, abs=4 * se)
+    assert time_locked["amplitude_m"] < 4 * se
+    assert_phasors(result, want, lambda f: se)
+    assert result.to_dict()["noise_m"] == pytest.approx(SIGMA, rel=0.03)

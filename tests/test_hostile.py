@@ -224,7 +224,7 @@ def test_json_is_byte_identical_for_the_same_input(valid, tmp_path):
             out = tmp_path / f"{name}{k}.json"
             assert cli.invoke(main, [*args, "--json", str(out)]).exit_code == 0
             doc = json.loads(out.read_text())
-            doc.pop("seconds", None)
+            doc.pop("provenance", None)  # wall time
             texts.append(json.dumps(doc, sort_keys=True))
         assert texts[0] == texts[1], name
 

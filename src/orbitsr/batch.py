@@ -220,7 +220,7 @@ class BatchResult:
         return {
             "schema": BATCH_SCHEMA,
             "scheduler": self.scheduler,
-            "seconds": self.seconds,
+            "provenance": {"seconds": self.seconds},
             "n_tasks": len(self.rows),
             "n_failed": len(self.failures),
             "rows": self.rows,

@@ -153,7 +153,8 @@ class Discovery:
             "schema": DISCOVER_SCHEMA,
             "run": self.run_name,
             "engine": self.engine,
-            "seconds": self.seconds,
+            # how long it took is how it was made, not what was found
+            "provenance": {"seconds": self.seconds},
             "n_samples_used": self.n_samples_used,
             "kinematics": {
                 k: summary[k]

@@ -227,4 +227,4 @@ def _render_discovery(result: Any) -> None:
         con.print(f"  {line}")
     for note in doc["notes"]:
         con.print(f"note: {note}")
-    con.print(f"[dim]{doc['engine']} engine, {doc['seconds']:.2f} s[/dim]")
+    con.print(f"[dim]{doc['engine']} engine, {doc['provenance']['seconds']:.2f} s[/dim]")

@@ -21,7 +21,7 @@ import numpy as np
 from orbitsr.discovery import orbit_data
 from orbitsr.exceptions import GapError
 from orbitsr.kinematics import Kinematics
-from orbitsr.library.base import Term
+from orbitsr.library.base import Term, display_name
 from orbitsr.library.kinematic import KinematicLibrary, make_term
 from orbitsr.loadshare import load_share
 from orbitsr.run import Run
@@ -79,11 +79,9 @@ class OperatingPoint:
 
 
 def line_key(term: Term) -> str:
-    """A unique, readable label: the component, or for sidebands the side and order."""
-    if term.component == "mesh_sideband" and len(term.parts) == 2:
-        k = term.parts[1][1]
-        return f"mesh_sideband_{'plus' if k > 0 else 'minus'}_{abs(k)}p"
-    return term.component
+    """A unique, readable label: the component, or for sidebands the side and order
+    (``mesh_sideband_plus_1p``, ``sun_2p_sideband_minus_1p``), as discovery names them."""
+    return display_name(term)
 
 
 def _bending(run: Run, kin: Kinematics) -> np.ndarray | None:
