@@ -153,3 +153,24 @@ def test_batch_with_every_run_failing_writes_nothing_and_an_unknown_engine_fails
     result = CliRunner().invoke(main, ["batch", str(bad), "--engine", "embeded"])
     assert result.exit_code == 2 and "embedded" in result.output  # Did you mean ...?
     assert "component amplitude" not in result.output
+
+
+@pytest.mark.parametrize(
+    ("extra", "words"),
+    [
+        (["--window", "1e-9"], ["--window 1e-09 s holds 0 samples", "at least 100"]),
+        (["--window", "60", "--step", "1e-6"], ["--step 1e-06 s is less than one sample"]),
+        (["--scheduler", "garbage"], ["'garbage' is not a Dask scheduler address", "tcp://"]),
+    ],
+)
+def test_absurd_batch_options_are_one_clear_error(runs, tmp_path, extra, words):
+    paths, _ = runs
+    if "--scheduler" in extra and importlib.util.find_spec("distributed") is None:
+        pytest.skip("requires dask distributed")
+    result = CliRunner().invoke(main, ["batch", paths[1], *extra, "--json", str(tmp_path / "o")])
+    assert result.exit_code == 2, result.output
+    line = result.output.strip().splitlines()[-1]
+    assert line.startswith("Error: ") and "unexpected" not in line
+    for w in words:
+        assert w in line, (w, line)
+    assert not (tmp_path / "o").exists()

@@ -304,3 +304,8 @@ def test_windows_of_one_run_give_the_law_of_its_varying_torque() -> None:
     # the phase referred back to the run's origin is the same in every window
     phases = np.angle(law.data.phasor)
     assert np.ptp(np.unwrap(phases)) < 0.05
+
+
+def test_a_window_shorter_than_a_discovery_needs_is_refused(cases: dict[str, list[Path]]) -> None:
+    with pytest.raises(LawError, match=r"holds 1e-07 samples .* at least 100: give --window 1 "):
+        orbitsr.laws([cases["constant"][0]], window_s=1e-9)

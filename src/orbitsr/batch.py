@@ -76,6 +76,9 @@ def _angle_at(path: str, starts: list[int], n: int) -> list[float]:
     return [found[s] for s in starts]
 
 
+MIN_WINDOW_SAMPLES = 100
+
+
 def plan(
     paths: Iterable[str | os.PathLike[str]],
     *,
@@ -115,6 +118,17 @@ def _plan_one(
     else:
         size = round(window_s * fs)
         step = round((step_s or window_s) * fs)
+        if size < MIN_WINDOW_SAMPLES:
+            raise OrbitsrError(
+                f"--window {window_s:g} s holds {size} samples of {path} ({fs:g} Hz); a "
+                f"discovery needs at least {MIN_WINDOW_SAMPLES}: give --window "
+                f"{MIN_WINDOW_SAMPLES / fs:g} or more"
+            )
+        if step < 1:
+            raise OrbitsrError(
+                f"--step {step_s:g} s is less than one sample of {path} ({1 / fs:g} s at "
+                f"{fs:g} Hz): give --step {1 / fs:g} or more"
+            )
         if size > n:
             raise OrbitsrError(
                 f"{path} lasts {n / fs:g} s: shorter than the --window of {window_s:g} s"
@@ -265,6 +279,11 @@ def _dask(tasks: list[Task], address: str, progress: Progress | None) -> list[di
 
     try:
         client = Client(address, timeout="10s")
+    except ValueError as exc:  # not an address at all
+        raise OrbitsrError(
+            f"--scheduler {address!r} is not a Dask scheduler address ({exc}): give one like "
+            "tcp://10.0.0.5:8786"
+        ) from exc
     except (OSError, TimeoutError) as exc:
         raise OrbitsrError(f"cannot reach the Dask scheduler at {address}: {exc}") from exc
     try:

@@ -35,6 +35,7 @@ VARIABLES = {
     "bending_1p_kNm": "the mean space-fixed main-shaft moment (/loads/bending_*), kN·m",
 }
 MIN_RUNS = 3
+MIN_WINDOW_SAMPLES = 100
 PRESENT_Z = 5.0  # a component is tabulated where it stands this many SE clear in some run
 PRESENT_M = 5e-8
 VARYING = 1e-3  # relative spread below which a variable is constant across the runs
@@ -219,6 +220,14 @@ def law_table(
     if window_s is not None:
         if not (math.isfinite(window_s) and window_s > 0):
             raise LawError(f"window_s must be a positive number of seconds, got {window_s}")
+        for r in runs:
+            if window_s * r.sample_rate_hz < MIN_WINDOW_SAMPLES:
+                raise LawError(
+                    f"--window {window_s:g} s holds {window_s * r.sample_rate_hz:.3g} samples "
+                    f"of {r.name} ({r.sample_rate_hz:g} Hz); each window needs at least "
+                    f"{MIN_WINDOW_SAMPLES}: give --window "
+                    f"{MIN_WINDOW_SAMPLES / r.sample_rate_hz:g} or more"
+                )
         cut = [w for r in runs for w in windows(r, window_s)]
         runs, origins = [w[0] for w in cut], [w[1] for w in cut]
     if len(runs) < MIN_RUNS:
