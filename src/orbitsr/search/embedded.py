@@ -43,7 +43,10 @@ from scipy import optimize, stats
 from orbitsr.library.base import Term
 from orbitsr.library.custom import fixed_frequency_term
 from orbitsr.search.base import Candidate, SearchBackend, SearchOutcome, SearchProblem
-from orbitsr.search.linear import Augmented, Data, Fit, Gram
+from orbitsr.search.linear import Augmented, Data, Fit, Gram, residual
+from orbitsr.search.noise import NoiseSpectrum
+
+Threshold = Callable[[Term], float]  # a term's ΔRSS test
 
 __all__ = ["COND_MAX", "DRIFT_CYCLES", "MIN_SEP_CYCLES", "EmbeddedSearch"]
 
@@ -61,11 +64,6 @@ COND_MAX = 1e3
 
 def _order_term(order: float) -> Term:
     return Term(name=f"{order:.6g}*theta_C", component="unexplained", parts=(), order=order)
-
-
-def _hz(term: Term, fc: float) -> float:
-    """Mean frequency of a term, Hz (fc: mean carrier frequency)."""
-    return term.fixed_hz if term.fixed_hz is not None else term.order * fc
 
 
 class EmbeddedSearch(SearchBackend):
@@ -104,6 +102,18 @@ class EmbeddedSearch(SearchBackend):
         # ΔRSS of a null term: (E|n|²/2) χ²(4), 4 = two complex coefficients
         return 0.5 * noise_var * float(stats.chi2.isf(self.significance, 4))
 
+    def _tester(self, spec: NoiseSpectrum, problem: SearchProblem) -> Threshold:
+        """ΔRSS threshold of each term, against the noise at its own frequency."""
+        cache: dict[Term, float] = {}
+
+        def thr(term: Term) -> float:
+            if term not in cache:
+                level = spec.whirl_level(term.frequency_hz(problem.kin))
+                cache[term] = self._threshold(level)
+            return cache[term]
+
+        return thr
+
     def _large(self, coef: np.ndarray, slot: int) -> bool:
         fwd, bwd = coef[1 + 2 * slot], coef[2 + 2 * slot]
         return max(abs(fwd), abs(bwd)) >= self.min_amplitude_m
@@ -140,12 +150,13 @@ class EmbeddedSearch(SearchBackend):
         return path, rss
 
     def _select(
-        self, gram: Gram, path: list[list[int]], rss: list[float], thr: float
+        self, gram: Gram, path: list[list[int]], rss: list[float], thr: Threshold
     ) -> list[int]:
         selected: list[int] = []
         for step in range(1, len(path)):
             coef = gram.fit(path[step]).coef
-            if rss[step - 1] - rss[step] <= thr or not self._large(coef, step - 1):
+            added = gram.terms[path[step][-1]]
+            if rss[step - 1] - rss[step] <= thr(added) or not self._large(coef, step - 1):
                 break
             selected = path[step]
         return _backward(gram, selected, thr)
@@ -171,7 +182,8 @@ class EmbeddedSearch(SearchBackend):
         problem: SearchProblem,
         terms: list[Term],
         drift: int,
-        thr: float,
+        thr: Threshold,
+        spec: NoiseSpectrum,
         notes: list[str],
     ) -> tuple[list[Term], list[Term]]:
         """Kinematic terms (some added from the residual) and unexplained lines."""
@@ -183,6 +195,10 @@ class EmbeddedSearch(SearchBackend):
         cell_hz = 1.0 / duration
         sep_hz = MIN_SEP_CYCLES * cell_hz
         library = list(problem.terms)
+
+        def seen(term: Term) -> float:  # where the samples show it: an alias above Nyquist
+            return term.frequency_hz(kin)
+
         aug = Augmented(data, terms, drift)
         base = aug.base_fit()
         orbit = data.w - base.coef[0] - base.drift_at(data.t)
@@ -194,23 +210,25 @@ class EmbeddedSearch(SearchBackend):
             if len(extra) >= self.max_unexplained:
                 break
             res = aug.residual()
-            taken = [_hz(t, fc) for t in (*aug.base,)] + tried
+            taken = [seen(t) for t in (*aug.base,)] + tried
             found: list[tuple[Term, float, float]] = []  # (term, rss, peak Hz)
-            f0 = _peak_hz(data, res, fs, taken, sep_hz, DRIFT_CYCLES * cell_hz)
+            f0 = _peak_hz(data, res, fs, taken, sep_hz, DRIFT_CYCLES * cell_hz, spec.coarse)
             domains: list[tuple[float, Callable[[float], Term], float]] = [
                 (f0, fixed_frequency_term, 1.0)
             ]
             if varying:
-                q0 = _peak_order(data, res, [f / fc for f in taken], revs)
+                q0 = _peak_order(
+                    data, res, [f / fc for f in taken], revs, lambda q: spec.coarse(q * fc)
+                )
                 domains.append((q0 * fc, _order_term, fc))
             for peak, make, unit in domains:
                 if not math.isfinite(peak):
                     continue
-                near = [t for t in library if abs(_hz(t, fc) - peak) < sep_hz]
-                untried = [t for t in near if t not in aug.base and _hz(t, fc) not in tried]
+                near = [t for t in library if abs(seen(t) - peak) < sep_hz]
+                untried = [t for t in near if t not in aug.base and seen(t) not in tried]
                 if untried:  # a library line the stepwise pass left out: take it as itself
                     lib = untried[0]
-                    found.append((lib, aug.rss(lib), _hz(lib, fc)))
+                    found.append((lib, aug.rss(lib), seen(lib)))
                 elif not near:
                     cand, rss = self._refine(
                         aug, make, peak / unit, 0.5 * cell_hz / unit, DRIFT_CYCLES * cell_hz / unit
@@ -222,11 +240,11 @@ class EmbeddedSearch(SearchBackend):
             rss, coef, cond = aug.trial(cand)
             amp = float(np.abs(coef).max())
             base_rss = aug.base_fit().rss
-            if base_rss - rss <= thr or amp < self.min_amplitude_m:
+            if base_rss - rss <= thr(cand) or amp < self.min_amplitude_m:
                 break  # the largest residual line is noise: nothing more to find
-            f = _hz(cand, fc)
+            f = seen(cand)
             is_extra = cand.component == "unexplained"
-            spaced = not is_extra or all(abs(f - _hz(t, fc)) >= sep_hz for t in (*library, *extra))
+            spaced = not is_extra or all(abs(f - seen(t)) >= sep_hz for t in (*library, *extra))
             if cond > COND_MAX or not spaced or amp > orbit_rms:
                 why = "larger than the orbit" if amp > orbit_rms else "not resolved"
                 logger.info("line at %.5g Hz refused: %s", f, why)
@@ -275,20 +293,22 @@ class EmbeddedSearch(SearchBackend):
         cap = self._drift_cap(data, problem)
         gram = Gram(data, terms, cap)
         path, rss = self._greedy(gram, problem.max_terms)
-        noise_var = rss[-1] / _dof(data, len(path[-1]), cap)
-        thr = self._threshold(noise_var)
+        fs = problem.kin.sample_rate_hz
+        floor = DRIFT_CYCLES / (data.span[1] - data.span[0] + 1.0 / fs)
+        spec = NoiseSpectrum(data, residual(data, gram.fit(path[-1])), fs, floor)
+        thr = self._tester(spec, problem)
         chosen = self._select(gram, path, rss, thr)
         drift = self._drift_order(gram, chosen)
         notes: list[str] = []
         kin_terms, extra = self._unexplained(
-            data, problem, [terms[j] for j in chosen], drift, thr, notes
+            data, problem, [terms[j] for j in chosen], drift, thr, spec, notes
         )
-        # σ again, from the model with every line in it: the unexplained lines
-        # no longer count as noise, so the test and the SEs tighten
+        # the noise again, from the model with every line in it: the unexplained
+        # lines no longer count as noise, so the tests and the SEs tighten
         final = Gram(data, [*kin_terms, *extra], drift)
         every = list(range(len(final.terms)))
-        noise_var = final.rss(every) / _dof(data, len(every), drift)
-        thr = self._threshold(noise_var)
+        spec = NoiseSpectrum(data, residual(data, final.fit(every)), fs, floor)
+        thr = self._tester(spec, problem)
         more = [terms[j] for j in self._select(gram, path, rss, thr)]
         more = [t for t in more if t not in kin_terms]
         if more:
@@ -339,13 +359,16 @@ class EmbeddedSearch(SearchBackend):
         return keep
 
 
-def _backward(gram: Gram, selected: list[int], thr: float) -> list[int]:
-    """Backward elimination: drop the least useful term while its ΔRSS is below ``thr``."""
+def _backward(gram: Gram, selected: list[int], thr: Threshold) -> list[int]:
+    """Backward elimination: drop the least useful term while its ΔRSS is below its test."""
     while selected:
         base = gram.rss(selected)
-        drops = [gram.rss([j for j in selected if j != k]) - base for k in selected]
-        worst = int(np.argmin(drops))
-        if drops[worst] > thr:
+        margin = [
+            (gram.rss([j for j in selected if j != k]) - base) / thr(gram.terms[k])
+            for k in selected
+        ]
+        worst = int(np.argmin(margin))
+        if margin[worst] > 1.0:
             break
         selected = [j for k, j in enumerate(selected) if k != worst]
     return selected
@@ -357,16 +380,25 @@ def _dof(data: Data, n_terms: int, drift: int) -> int:
 
 
 def _folded_peak(
-    series: np.ndarray, step: float, exclude: Sequence[float], half: float, floor: float
+    series: np.ndarray,
+    step: float,
+    exclude: Sequence[float],
+    half: float,
+    floor: float,
+    noise: Callable[[np.ndarray], np.ndarray],
 ) -> float:
-    """Location (cycles per unit of ``step``) of the largest whirl-periodogram value.
+    """Location (cycles per unit of ``step``) of the largest whitened periodogram value.
 
-    Forward and backward whirl at the same |f| are one line; bins within
-    ``half`` of an ``exclude`` value, and at or below ``floor``, are skipped.
+    Each bin is divided by the noise amplitude there (``noise``: level at
+    signed locations), so a line in a quiet band beats a bump of coloured
+    noise. Forward and backward whirl at the same |f| are one line; bins
+    within ``half`` of an ``exclude`` value, and at or below ``floor``, are
+    skipped.
     """
     length = series.size
     nfft = 1 << math.ceil(math.log2(4 * length))
     spec = np.abs(np.fft.fft(series * np.hanning(length), nfft))
+    spec /= np.sqrt(np.maximum(noise(np.fft.fftfreq(nfft, step)), 1e-300))
     half_n = nfft // 2
     folded = np.maximum(spec[: half_n + 1], spec[(nfft - np.arange(half_n + 1)) % nfft])
     df = 1.0 / (nfft * step)
@@ -380,16 +412,28 @@ def _folded_peak(
 
 
 def _peak_hz(
-    data: Data, res: np.ndarray, fs: float, exclude: Sequence[float], half: float, floor: float
+    data: Data,
+    res: np.ndarray,
+    fs: float,
+    exclude: Sequence[float],
+    half: float,
+    floor: float,
+    noise: Callable[[np.ndarray], np.ndarray],
 ) -> float:
     """Frequency (Hz) of the strongest residual line; dropouts are zeros in the series."""
     idx = np.round((data.t - data.t[0]) * fs).astype(np.int64)
     full = np.zeros(int(idx[-1]) + 1, complex)
     full[idx] = res
-    return _folded_peak(full, 1.0 / fs, exclude, half, floor)
+    return _folded_peak(full, 1.0 / fs, exclude, half, floor, noise)
 
 
-def _peak_order(data: Data, res: np.ndarray, exclude: Sequence[float], revs: float) -> float:
+def _peak_order(
+    data: Data,
+    res: np.ndarray,
+    exclude: Sequence[float],
+    revs: float,
+    noise: Callable[[np.ndarray], np.ndarray],
+) -> float:
     """Order (cycles per carrier turn) of the strongest residual line.
 
     Computed order tracking: the residual is resampled onto a uniform grid of
@@ -401,7 +445,7 @@ def _peak_order(data: Data, res: np.ndarray, exclude: Sequence[float], revs: flo
     grid = np.linspace(0.0, float(u[-1]), data.n)
     series = np.interp(grid, u, res.real) + 1j * np.interp(grid, u, res.imag)
     cell = 1.0 / revs
-    return _folded_peak(series, grid[1] - grid[0], exclude, MIN_SEP_CYCLES * cell, 2 * cell)
+    return _folded_peak(series, grid[1] - grid[0], exclude, MIN_SEP_CYCLES * cell, 2 * cell, noise)
 
 
 def _speed_varies(data: Data) -> bool:

@@ -196,20 +196,6 @@ class Fit:
             float(np.sqrt(noise_var * d[2 + 2 * k] / 2)),
         )
 
-    def phasor_se(self, k: int, noise_var: float) -> tuple[float, float]:
-        """Per-axis standard errors (forward, backward) of term ``k``'s phasors, m.
-
-        White circular noise of E|n|² = ``noise_var`` per sample gives a complex
-        coefficient the variance noise_var·(ΦᴴΦ)⁻¹ₖₖ, half on each axis; for a
-        term alone over N samples that is σ/√N (σ per channel), the Cramér–Rao
-        bound. Coloured residuals need :func:`hac_covariance` instead.
-        """
-        d = self.inv_gram_diag
-        return (
-            float(np.sqrt(noise_var * d[1 + 2 * k] / 2)),
-            float(np.sqrt(noise_var * d[2 + 2 * k] / 2)),
-        )
-
     def contribution(self, k: int, theta_c: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Term ``k``'s part of w = z + i·y at the given samples: F e^{iφ} + B e^{−iφ}."""
         f, b = self.phasor(k)
