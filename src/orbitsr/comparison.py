@@ -26,7 +26,7 @@ from orbitsr.exceptions import CompareError
 from orbitsr.io import write_text_atomic
 from orbitsr.io.jsonout import dump_json
 from orbitsr.kinematics import Kinematics
-from orbitsr.library.base import Term
+from orbitsr.library.base import Term, display_name
 from orbitsr.run import Run
 from orbitsr.search.linear import fit
 
@@ -109,8 +109,9 @@ class Comparison:
 
 
 def _keys(terms: Sequence[Term]) -> list[str]:
-    """Component labels, made unique (sidebands share one) by the term's angle."""
-    labels = [t.component for t in terms]
+    """Component labels as discovery and the gap diagnosis name them
+    (``mesh_sideband_plus_1p``); any label still shared gets the term's angle."""
+    labels = [display_name(t) for t in terms]
     return [
         c if labels.count(c) == 1 else f"{c} [{t.name}]"
         for c, t in zip(labels, terms, strict=True)
