@@ -22,6 +22,7 @@ from orbitsr.exceptions import DiscoverError
 from orbitsr.io.jsonout import dump_json
 from orbitsr.kinematics import Kinematics, alias_hz
 from orbitsr.library.base import RegressorLibrary, Term, display_name
+from orbitsr.library.covariate import CovariateLibrary
 from orbitsr.library.kinematic import PAPER_COMPONENTS, KinematicLibrary, component_label
 from orbitsr.library.modulation import as_sideband, modulation, term_labels
 from orbitsr.pareto import ParetoFront, expression
@@ -135,7 +136,18 @@ class Discovery:
                 "r2_drop": self.r2_drop[k],
             }
             row.update(term_labels(term, pairs[k], kin))
-            if row["component"] in mods and "parent" not in row:
+            if term.covariate is not None:
+                # the line's change with a load: its own name, the line it belongs to
+                mean = term.covariate_mean or 1.0
+                row.update(
+                    component=display_name(term),
+                    line=term.component,
+                    covariate=term.covariate,
+                    covariate_mean=mean,
+                    slope_per_unit_m=abs(s.forward) / abs(mean),
+                    backward_slope_per_unit_m=abs(s.backward) / abs(mean),
+                )
+            elif row["component"] in mods and "parent" not in row:
                 row["modulation"] = mods[row["component"]]
             if term.component == "unexplained":
                 row["nearest"] = nearest_source(kin, term.frequency_hz(kin))
@@ -285,6 +297,9 @@ def _candidates(
     nyquist = kin.sample_rate_hz / 2
     kept: list[Term] = []
     aliases: list[str] = []
+    # a line's slope with a load shares the line's frequency: it goes with its line
+    slopes = [t for t in terms if t.covariate is not None]
+    terms = [t for t in terms if t.covariate is None]
     for term in terms:
         f = term.frequency_hz(kin)  # where it is seen: the alias of a line above Nyquist
         aliased = term.aliased_from_hz(kin)
@@ -328,6 +343,8 @@ def _candidates(
             f"above Nyquist ({nyquist:g} Hz), sought at their aliases (no anti-alias filter "
             "assumed): " + ", ".join(aliases)
         )
+    lines = {(k.component, round(k.order, 9), k.sideband_order) for k in kept}
+    kept += [s for s in slopes if (s.component, round(s.order, 9), s.sideband_order) in lines]
     return kept
 
 
@@ -376,7 +393,8 @@ def discover(
     dropped = run.n_samples - data.n
     if dropped:
         notes.append(f"{dropped} samples with a sun-channel dropout were left out of the fit")
-    lib = KinematicLibrary() if library is None else library
+    # a load that varies within the run: every line may also follow it (issue 16 item 7)
+    lib = CovariateLibrary(KinematicLibrary(), run) if library is None else library
     terms = _candidates(lib.terms(kin), kin, run.duration_s, notes)
     problem = SearchProblem(
         data=data,

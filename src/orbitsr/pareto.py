@@ -55,8 +55,9 @@ def expression(model: Fit) -> tuple[str, str]:
     z, y = [_fmt(c0.real)], [_fmt(c0.imag)]
     for k, term in enumerate(model.terms):
         az, pz, ay, py = channel_terms(*model.phasor(k))
-        z.append(f"{_fmt(az)}*cos({term.name} {_plus(pz)})")
-        y.append(f"{_fmt(ay)}*sin({term.name} {_plus(py)})")
+        f = "" if term.covariate is None else f"d_{term.covariate}*"
+        z.append(f"{_fmt(az)}*{f}cos({term.name} {_plus(pz)})")
+        y.append(f"{_fmt(ay)}*{f}sin({term.name} {_plus(py)})")
     return " + ".join(z), " + ".join(y)
 
 
@@ -68,8 +69,10 @@ def sympy_channels(model: Fit, kin: Kinematics) -> tuple[sp.Expr, sp.Expr]:
     for k, term in enumerate(model.terms):
         az, pz, ay, py = channel_terms(*model.phasor(k))
         angle = term.sympy_angle(kin)
-        z += sp.Float(az) * sp.cos(angle + sp.Float(pz))
-        y += sp.Float(ay) * sp.sin(angle + sp.Float(py))
+        # d_torque = (torque(t) − mean)/mean for a line that follows the load
+        f = sp.Integer(1) if term.covariate is None else sp.Symbol(f"d_{term.covariate}")
+        z += sp.Float(az) * f * sp.cos(angle + sp.Float(pz))
+        y += sp.Float(ay) * f * sp.sin(angle + sp.Float(py))
     return z, y
 
 

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import abc
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import sympy as sp
@@ -86,6 +86,15 @@ class Term:
         What the forward and backward columns carry when they are not both
         this term's own source (housing-fixed probes); None marks a column
         no kinematic source predicts.
+    covariate : str or None
+        For a line whose amplitude follows a load within the run, the load
+        (``torque``, ``speed``): the columns are e^{±iφ}·x̃(t) with
+        x̃ = (x − x̄)/x̄, so the phasor is the line's change per relative change
+        of the load (:mod:`orbitsr.library.covariate`).
+    envelope : (times, values) or None
+        x̃ sampled on the run's time base (not compared: it belongs to the run).
+    covariate_mean : float or None
+        x̄ in SI units (N·m, rad/s): a slope per unit is the phasor / x̄.
     """
 
     name: str
@@ -96,6 +105,18 @@ class Term:
     parent: str | None = None
     sideband_order: int = 0
     whirls: tuple[Whirl | None, Whirl | None] | None = None
+    covariate: str | None = None
+    envelope: tuple[np.ndarray, np.ndarray] | None = field(
+        default=None, compare=False, hash=False, repr=False
+    )
+    covariate_mean: float | None = field(default=None, compare=False, hash=False)
+
+    def modulation(self, t: np.ndarray) -> np.ndarray | None:
+        """x̃(t) of a covariate term at times ``t`` (None for a plain line)."""
+        if self.envelope is None:
+            return None
+        times, values = self.envelope
+        return np.interp(t, times, values)
 
     def whirl(self, column: int) -> Whirl | None:
         """The whirl the forward (0) or backward (1) column carries."""
@@ -111,11 +132,12 @@ class Term:
         integer multiple other than ±1 adds 2 (``k*x``); a fixed frequency is
         ``c*cos(c*t + c)``, 8 nodes.
         """
+        extra = 2 if self.covariate is not None else 0  # c*x̃*cos(...): one more factor
         if self.fixed_hz is not None or not self.parts:
-            return 8
+            return 8 + extra
         n = 4 + 2 * len(self.parts)
         n += sum(2 for _, k in self.parts if abs(k) != 1)
-        return n
+        return n + extra
 
     def true_hz(self, kin: Kinematics) -> float:
         """Mean physical frequency of the term in ``kin``'s run."""
@@ -155,15 +177,19 @@ def display_name(term: Term) -> str:
     diagnosis' naming), ``sun_2p_sideband`` at -1p ``sun_2p_sideband_minus_1p``.
     """
     k = term.sideband_order
-    if k == 0:
-        return term.component
-    return f"{term.component}_{'plus' if k > 0 else 'minus'}_{abs(k)}p"
+    name = term.component
+    if k != 0:
+        name = f"{name}_{'plus' if k > 0 else 'minus'}_{abs(k)}p"
+    return name if term.covariate is None else f"{name}_x_{term.covariate}"
 
 
 def _key(term: Term) -> tuple[str, float]:
+    kind = "hz" if term.fixed_hz is not None else "order"
+    if term.covariate is not None:
+        kind += f"*{term.covariate}"  # a line and its slope with a load are two terms
     if term.fixed_hz is not None:
-        return ("hz", round(term.fixed_hz, 9))
-    return ("order", round(term.order, 9))
+        return (kind, round(term.fixed_hz, 9))
+    return (kind, round(term.order, 9))
 
 
 class RegressorLibrary(abc.ABC):

@@ -72,6 +72,10 @@ def design(terms: Sequence[Term], theta_c: np.ndarray, t: np.ndarray) -> np.ndar
         e = np.exp(1j * term.phase(theta_c, t))
         phi[:, 1 + 2 * k] = e
         np.conjugate(e, out=phi[:, 2 + 2 * k])
+        m = term.modulation(t)
+        if m is not None:  # a line whose amplitude follows a load: e^{±iφ}·x̃(t)
+            phi[:, 1 + 2 * k] *= m
+            phi[:, 2 + 2 * k] *= m
     return phi
 
 
@@ -199,8 +203,10 @@ class Fit:
     def contribution(self, k: int, theta_c: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Term ``k``'s part of w = z + i·y at the given samples: F e^{iφ} + B e^{−iφ}."""
         f, b = self.phasor(k)
-        e = np.exp(1j * self.terms[k].phase(theta_c, t))
-        return f * e + b * np.conj(e)
+        term = self.terms[k]
+        e = np.exp(1j * term.phase(theta_c, t))
+        m = term.modulation(t)
+        return (f * e + b * np.conj(e)) * (1.0 if m is None else m)
 
 
 def fit(data: Data, terms: Sequence[Term], drift_order: int = 0) -> Fit:

@@ -215,6 +215,8 @@ def identity(
         return amp * sp.cos(a - ph), -amp * sp.sin(a - ph)
 
     for k, term in enumerate(model.terms):
+        if term.covariate is not None:
+            continue  # a line's slope with a load: a neglected term, the same on both sides
         a = term.sympy_angle(kin)
         symbols[term.component] = a
         fwd, bwd = model.phasor(k)
