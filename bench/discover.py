@@ -7,6 +7,8 @@ Prints, for 10 minutes and 1 hour of ``grc-rated`` at 100 Hz:
   against a baseline measured in the same run: one least-squares fit of the
   whole kinematic library with ``numpy.linalg.lstsq`` (what a MATLAB script
   would do) on the same samples;
+- the same against one chunked least-squares pass of the library (reading
+  included: the floor a search over this library pays once);
 - the 1 h / 10 min cost ratio (6 = linear in duration);
 - the amplitude error of every truth line over its Cramér–Rao bound σ/√N,
   averaged over lines and seeds (target: under 2).
@@ -28,7 +30,7 @@ from orbitsr import Kinematics, open_run
 from orbitsr.discovery import discover
 from orbitsr.io import write_run
 from orbitsr.library import KinematicLibrary
-from orbitsr.search.linear import design
+from orbitsr.search.linear import Data, Gram, design
 from orbitsr.sim import load_case, simulate
 
 
@@ -40,6 +42,21 @@ def lstsq_baseline(run) -> float:
     phi = design(terms, kin.carrier_angle, run.time)
     np.linalg.lstsq(phi, run.sun_z + 1j * run.sun_y, rcond=None)
     return time.perf_counter() - t0
+
+
+def chunked_baseline(path: Path) -> tuple[float, int]:
+    """One chunked least-squares pass of the whole library, reading included (a fresh
+    read, the normal equations built chunk by chunk, one solve): the floor any
+    search over this library has to pay once. Returns (seconds, columns)."""
+    t0 = time.perf_counter()
+    run = open_run(path)
+    kin = Kinematics.from_run(run)
+    terms = [
+        t for t in KinematicLibrary().terms(kin) if t.frequency_hz(kin) < run.sample_rate_hz / 2
+    ]
+    data = Data(w=run.sun_z + 1j * run.sun_y, theta_c=kin.carrier_angle, t=run.time)
+    Gram(data, terms).fit(range(len(terms)))
+    return time.perf_counter() - t0, 1 + 2 * len(terms)
 
 
 def error_ratios(result, truth, sigma: float) -> list[float]:
@@ -74,20 +91,38 @@ def main() -> None:
         for label, seconds in (("10 min", 600.0), ("1 h", 3600.0)):
             sim = simulate(case, seconds=seconds, seed=0)
             path = write_run(sim.run, Path(tmp) / f"{seconds:g}.h5")
-            times, base = [], []
+            times, base, chunked = [], [], []
             for _ in range(args.repeats):
                 t0 = time.perf_counter()
                 discover(open_run(path))
                 times.append(time.perf_counter() - t0)
                 base.append(lstsq_baseline(sim.run))
-            rows.append((label, statistics.median(times), statistics.median(base)))
+                seconds_pass, columns = chunked_baseline(path)
+                chunked.append(seconds_pass)
+            rows.append(
+                (
+                    label,
+                    statistics.median(times),
+                    statistics.median(base),
+                    statistics.median(chunked),
+                )
+            )
             if seconds == 600.0:
                 for seed in range(args.seeds):
                     s = simulate(case, seconds=seconds, seed=seed)
                     ratios += error_ratios(discover(s.run), s.truth, sigma)
-    print(f"{'run':>7} {'discover+I/O s':>15} {'lstsq s':>8} {'ratio':>6}")
-    for label, t, b in rows:
-        print(f"{label:>7} {t:15.3f} {b:8.3f} {t / b:6.2f}")
+    print(
+        f"{'run':>7} {'discover+I/O s':>15} {'lstsq s':>8} {'ratio':>6} "
+        f"{'chunked pass s':>15} {'ratio':>6}"
+    )
+    for label, t, b, c in rows:
+        print(f"{label:>7} {t:15.3f} {b:8.3f} {t / b:6.2f} {c:15.3f} {t / c:6.2f}")
+    print(
+        f"lstsq: numpy.linalg.lstsq of the whole {columns}-column library on the samples "
+        "(what a MATLAB script does); chunked pass: reading plus the normal equations of "
+        "the same library built chunk by chunk and one solve. Issue 16 target: 1 h at most "
+        "2x a least-squares pass."
+    )
     print(f"1 h / 10 min cost: {rows[1][1] / rows[0][1]:.2f} (6.00 = linear)")
     print(f"10 min under 2 s: {'met' if rows[0][1] < 2 else 'MISSED'}")
     finite = [r for r in ratios if math.isfinite(r)]

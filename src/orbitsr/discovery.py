@@ -29,7 +29,7 @@ from orbitsr.pareto import ParetoFront, expression
 from orbitsr.run import Run
 from orbitsr.search import get_engine
 from orbitsr.search.base import SearchBackend, SearchProblem
-from orbitsr.search.linear import Data, Fit
+from orbitsr.search.linear import Data, Fit, Gram
 from orbitsr.verify.analytic import AnalyticCheck, check_analytic
 from orbitsr.verify.metrics import (
     Goodness,
@@ -410,7 +410,8 @@ def discover(
     tss = total_sum_of_squares(data)
     front = ParetoFront(outcome.models, kin, tss)
     stats = term_stats(selected, outcome.noise_var)
-    drops = ablation(data, selected)
+    gram = Gram(data, selected.terms)  # one pass: ablation and build-up refit from it
+    drops = ablation(data, selected, gram)
     order = sorted(range(len(selected.terms)), key=lambda k: -drops[k])
     analytic = check_analytic(selected, kin, data, front, stats)
     return Discovery(
@@ -424,7 +425,7 @@ def discover(
         stats=stats,
         r2_drop=drops,
         buildup_order=order,
-        buildup_r2=buildup(data, selected, order),
+        buildup_r2=buildup(data, selected, order, gram),
         analytic=analytic,
         noise_var=outcome.noise_var,
         n_samples_used=data.n,

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.polynomial import legendre
+from scipy.linalg.blas import zgemm, zgemv
 
 from orbitsr.library.base import Term
 
@@ -66,7 +67,8 @@ def _normalized_cond(g: np.ndarray) -> float:
 
 def design(terms: Sequence[Term], theta_c: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Design matrix (n, 1 + 2·len(terms)) for the given samples."""
-    phi = np.empty((theta_c.size, 1 + 2 * len(terms)), complex)
+    # column-major: every column below is written whole, and contiguously
+    phi = np.empty((theta_c.size, 1 + 2 * len(terms)), complex, order="F")
     phi[:, 0] = 1.0
     for k, term in enumerate(terms):
         e = np.exp(1j * term.phase(theta_c, t))
@@ -77,6 +79,16 @@ def design(terms: Sequence[Term], theta_c: np.ndarray, t: np.ndarray) -> np.ndar
             phi[:, 1 + 2 * k] *= m
             phi[:, 2 + 2 * k] *= m
     return phi
+
+
+def herm(phi: np.ndarray) -> np.ndarray:
+    """Φᴴ Φ by BLAS, without the copy ``phi.conj().T`` would make."""
+    return np.asarray(zgemm(1.0, phi, phi, trans_a=2))
+
+
+def hproj(phi: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Φᴴ w by BLAS."""
+    return np.asarray(zgemv(1.0, phi, np.asarray(w, complex), trans=2))
 
 
 class Gram:
@@ -107,8 +119,8 @@ class Gram:
             if self.drift_order:
                 d = drift_basis(data.t[sl], self.drift_order, self.span)
                 phi = np.hstack([phi, d])
-            self.g += phi.conj().T @ phi
-            self.b += phi.conj().T @ data.w[sl]
+            self.g += herm(phi)
+            self.b += hproj(phi, data.w[sl])
 
     def with_drift(self, order: int) -> Gram:
         """The same Gram matrix, its fits using only P₁…P_order of the drift basis."""
@@ -232,8 +244,8 @@ class Augmented:
             phi = np.hstack([phi, drift_basis(data.t, drift_order, data.span)])
         self._term_cols = [c for c in range(phi.shape[1]) if c not in self._drift_cols]
         self.phi = phi
-        self.g = phi.conj().T @ phi
-        self.b = phi.conj().T @ data.w
+        self.g = herm(phi)
+        self.b = hproj(phi, data.w)
         self.ww = float(np.vdot(data.w, data.w).real)
 
     def _trial_system(self, trial: Term) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -316,8 +328,8 @@ def hac_covariance(data: Data, model: Fit, blocks: int = 32) -> tuple[np.ndarray
         if model.drift.size:
             phi = np.hstack([phi, drift_basis(data.t[sl], model.drift.size, model.span)])
         r = data.w[sl] - phi @ full
-        s[b] = phi.conj().T @ r
-        g += phi.conj().T @ phi
+        s[b] = hproj(phi, r)
+        g += herm(phi)
     ginv = np.linalg.inv(g)
     scale = blocks / (blocks - 1)
     cov = scale * ginv @ (s.T @ s.conj()) @ ginv.conj().T

@@ -30,8 +30,9 @@ import numpy as np
 from orbitsr.kinematics import Kinematics
 from orbitsr.library.kinematic import make_term
 from orbitsr.pareto import PAPER_R2, ParetoFront
-from orbitsr.search.linear import Data, Fit, design
+from orbitsr.search.linear import Data, Fit, design, hac_covariance
 from orbitsr.verify.constrained import (
+    BLOCKS,
     Identity,
     PaperFit,
     fit_paper,
@@ -163,7 +164,8 @@ def check_analytic(
     eqs_1_2 = fit_paper(data, kin, "1-2", whirl=whirl)
     params: dict[str, float | None] = {**constrained.parameters, **eqs_1_2.parameters}
     ses: dict[str, float | None] = {**constrained.standard_errors, **eqs_1_2.standard_errors}
-    check = identity(model, kin, constrained, hac_var(data, model))
+    hac = hac_covariance(data, model, BLOCKS)  # one pass, for the identity and the Wald test
+    check = identity(model, kin, constrained, hac_var(data, model, hac))
     components = [t.component for t in model.terms]
     matched, missing, extra = _lists(components)
     for comp in matched:
@@ -202,5 +204,5 @@ def check_analytic(
         constrained=constrained,
         eqs_1_2=eqs_1_2,
         identity=check,
-        neglected=wald_extras(data, model, constrained),
+        neglected=wald_extras(data, model, constrained, hac),
     )

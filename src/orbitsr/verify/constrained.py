@@ -31,7 +31,7 @@ from scipy import stats as st
 from orbitsr.kinematics import Kinematics
 from orbitsr.library.base import Term
 from orbitsr.library.kinematic import make_term
-from orbitsr.search.linear import Data, Fit, design, hac_covariance
+from orbitsr.search.linear import Data, Fit, design, hac_covariance, herm, hproj
 
 __all__ = ["IDENTITY_Z", "Identity", "PaperFit", "fit_paper", "identity", "wald_extras"]
 
@@ -105,8 +105,8 @@ def _sandwich(phi_of: Any, data: Data, coef: np.ndarray, blocks: int) -> np.ndar
     for b in range(blocks):
         sl = slice(edges[b], edges[b + 1])
         phi = phi_of(sl)
-        s[b] = phi.conj().T @ (data.w[sl] - phi @ coef)
-        g += phi.conj().T @ phi
+        s[b] = hproj(phi, data.w[sl] - phi @ coef)
+        g += herm(phi)
     ginv = np.linalg.inv(g)
     cov = blocks / (blocks - 1) * ginv @ (s.T @ s.conj()) @ ginv.conj().T
     return np.real(np.diag(cov)) / 2
@@ -278,7 +278,12 @@ def _phasor_difference(
     return out
 
 
-def wald_extras(data: Data, model: Fit, paper: PaperFit) -> dict[str, float]:
+def wald_extras(
+    data: Data,
+    model: Fit,
+    paper: PaperFit,
+    hac: tuple[np.ndarray, np.ndarray] | None = None,
+) -> dict[str, float]:
     """Do the terms the paper neglects matter? A Wald test on the discovered model.
 
     H₀: every coefficient of the discovered model that Eqs. 4–5 do not hold is
@@ -293,7 +298,7 @@ def wald_extras(data: Data, model: Fit, paper: PaperFit) -> dict[str, float]:
                 idx.append(j)
     if not idx:
         return {"statistic": 0.0, "dof": 0, "p_value": 1.0}
-    cov, pseudo = hac_covariance(data, model, BLOCKS)
+    cov, pseudo = hac_covariance(data, model, BLOCKS) if hac is None else hac
     c = model.coef[idx]
     cv, ps = cov[np.ix_(idx, idx)], pseudo[np.ix_(idx, idx)]
     exx, eyy = np.real(cv + ps) / 2, np.real(cv - ps) / 2
@@ -305,9 +310,11 @@ def wald_extras(data: Data, model: Fit, paper: PaperFit) -> dict[str, float]:
     return {"statistic": stat, "dof": dof, "p_value": float(st.chi2.sf(stat, dof))}
 
 
-def hac_var(data: Data, model: Fit) -> np.ndarray:
-    """Per-axis HAC variance of every coefficient of ``model``."""
-    cov, _ = hac_covariance(data, model, BLOCKS)
+def hac_var(
+    data: Data, model: Fit, hac: tuple[np.ndarray, np.ndarray] | None = None
+) -> np.ndarray:
+    """Per-axis HAC variance of every coefficient of ``model`` (from ``hac`` if given)."""
+    cov, _ = hac_covariance(data, model, BLOCKS) if hac is None else hac
     return np.real(np.diag(cov)) / 2
 
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from orbitsr.search.linear import Data, Fit, fit, residual
+from orbitsr.search.linear import Data, Fit, Gram, residual
 
 __all__ = ["Goodness", "TermStats", "ablation", "buildup", "goodness", "term_stats"]
 
@@ -42,26 +42,26 @@ def goodness(data: Data, model: Fit) -> Goodness:
     )
 
 
-def ablation(data: Data, model: Fit) -> list[float]:
-    """Drop in joint R² when each term is left out and the rest refitted."""
+def ablation(data: Data, model: Fit, gram: Gram | None = None) -> list[float]:
+    """Drop in joint R² when each term is left out and the rest refitted.
+
+    ``gram``: the Gram matrix of ``model``'s terms on ``data``, if already built.
+    """
     tss = total_sum_of_squares(data)
     if tss <= 0:
         return [0.0] * len(model.terms)
-    out = []
-    for k in range(len(model.terms)):
-        rest = [t for j, t in enumerate(model.terms) if j != k]
-        out.append((fit(data, rest).rss - model.rss) / tss)
-    return out
+    gram = Gram(data, model.terms) if gram is None else gram  # every refit from one pass
+    every = range(len(model.terms))
+    return [(gram.rss([j for j in every if j != k]) - model.rss) / tss for k in every]
 
 
-def buildup(data: Data, model: Fit, order: list[int]) -> list[float]:
+def buildup(data: Data, model: Fit, order: list[int], gram: Gram | None = None) -> list[float]:
     """Joint R² as the terms are added one by one in ``order`` (the paper's Fig. 9)."""
     tss = total_sum_of_squares(data)
-    out = []
-    for k in range(1, len(order) + 1):
-        sub = [model.terms[j] for j in order[:k]]
-        out.append(1.0 - fit(data, sub).rss / tss if tss > 0 else float("nan"))
-    return out
+    if tss <= 0:
+        return [float("nan")] * len(order)
+    gram = Gram(data, model.terms) if gram is None else gram
+    return [1.0 - gram.rss(order[:k]) / tss for k in range(1, len(order) + 1)]
 
 
 @dataclass(frozen=True)
