@@ -36,10 +36,11 @@ from orbitsr.diagnose.decompose import (
 from orbitsr.diagnose.rows import cause_rows, held_gap, orbit_gap, rms
 from orbitsr.diagnose.search import Ranking, Search, rank
 from orbitsr.diagnose.where import load_rows, present, where_rows
-from orbitsr.discovery import discover, orbit_data
+from orbitsr.discovery import discover, nearest_source, orbit_data
 from orbitsr.exceptions import GapError
 from orbitsr.io.jsonout import dump_json
 from orbitsr.kinematics import Kinematics
+from orbitsr.library.base import display_name
 from orbitsr.library.custom import fixed_frequency_term
 from orbitsr.run import Run
 from orbitsr.search.linear import Data, design, hac_covariance
@@ -192,21 +193,22 @@ def _open_search(measured: Run, pair: Pair) -> list[dict[str, Any]]:
     resid = measured.with_data(
         data={"/sun/y": w.imag, "/sun/z": w.real}, name=f"{measured.name} (residual)"
     )
-    found = discover(resid).to_dict()
+    found = discover(resid)  # typed: its terms and their phasors, not its JSON
     data = orbit_data(resid, kin)
     out = []
-    for t in found["terms"]:
-        amp = max(t["amplitude_m"], t["backward_amplitude_m"])
-        if t["component"] == "unexplained" and not _stands_out(data, t["frequency_hz"]):
+    for term, s in zip(found.selected.terms, found.stats, strict=True):
+        f = term.frequency_hz(kin)
+        outside = term.component == "unexplained"
+        if outside and not _stands_out(data, f):
             continue  # discovery's white-noise test; coloured noise makes such lines
-        row = {
-            "component": t["component"],
-            "frequency_hz": t["frequency_hz"],
-            "amplitude_m": amp,
-            "in_library": t["component"] != "unexplained",
+        row: dict[str, Any] = {
+            "component": display_name(term),
+            "frequency_hz": f,
+            "amplitude_m": max(abs(s.forward), abs(s.backward)),
+            "in_library": not outside,
         }
-        if "nearest" in t:
-            row["nearest"] = t["nearest"]
+        if outside:
+            row["nearest"] = nearest_source(kin, f)
         out.append(row)
     return sorted(out, key=lambda r: -r["amplitude_m"])
 
