@@ -27,7 +27,7 @@ from orbitsr.io import write_text_atomic
 from orbitsr.io.jsonout import dump_json
 from orbitsr.kinematics import Kinematics
 from orbitsr.library.base import Term, display_name
-from orbitsr.run import Run
+from orbitsr.run import Run, require_same_stage
 from orbitsr.search.linear import fit
 
 __all__ = ["COMPARE_SCHEMA", "CompareError", "Comparison", "compare"]
@@ -44,18 +44,7 @@ def _label(run: Run) -> str:
 
 
 def _check_compatible(base: Run, other: Run) -> None:
-    diff = base.gearbox.difference(other.gearbox)
-    if diff is not None:
-        field, mine, theirs = diff
-        raise CompareError(
-            f"{other.name} is another gearbox than {base.name}: /gearbox {field} is "
-            f"{theirs} there and {mine} in the baseline"
-        )
-    if base.sample_rate_hz != other.sample_rate_hz:
-        raise CompareError(
-            f"{other.name} is sampled at {other.sample_rate_hz:g} Hz, the baseline "
-            f"{base.name} at {base.sample_rate_hz:g} Hz: resample one so they match"
-        )
+    require_same_stage(base, other, CompareError, "the baseline", "compare like with like")
 
 
 @dataclass

@@ -20,7 +20,16 @@ import numpy as np
 from orbitsr.exceptions import GearboxError, RunFileError, did_you_mean
 from orbitsr.units import QUANTITIES
 
-__all__ = ["CHANNELS", "SOURCES", "SUN_FRAMES", "ChannelSpec", "Gearbox", "Run", "check_lengths"]
+__all__ = [
+    "CHANNELS",
+    "SOURCES",
+    "SUN_FRAMES",
+    "ChannelSpec",
+    "Gearbox",
+    "Run",
+    "check_lengths",
+    "require_same_stage",
+]
 
 SOURCES = ("measured", "simulated", "synthetic")
 SUN_FRAMES = ("carrier", "fixed")
@@ -472,3 +481,31 @@ class Run:
             fields["data"].update(new_data)
         fields.update(changes)
         return Run(**fields)
+
+
+def require_same_stage(
+    reference: Run,
+    other: Run,
+    error: type[Exception],
+    role: str,
+    fix: str,
+    sample_rate: bool = True,
+) -> None:
+    """Refuse ``other`` if its gearbox (or, with ``sample_rate``, its sample rate)
+    differs from ``reference``'s, naming the field and the values.
+
+    ``role`` names the reference in the message ("the baseline", "the
+    measurement"); ``fix`` says what to do about a gearbox mismatch.
+    """
+    diff = reference.gearbox.difference(other.gearbox)
+    if diff is not None:
+        key, mine, theirs = diff
+        raise error(
+            f"{other.name} is another gearbox than {reference.name}: /gearbox {key} is "
+            f"{theirs} there and {mine} in {role}; {fix}"
+        )
+    if sample_rate and reference.sample_rate_hz != other.sample_rate_hz:
+        raise error(
+            f"{other.name} is sampled at {other.sample_rate_hz:g} Hz, {role} "
+            f"{reference.name} at {reference.sample_rate_hz:g} Hz: resample one so they match"
+        )

@@ -24,7 +24,7 @@ from orbitsr.kinematics import Kinematics
 from orbitsr.library.base import Term, display_name
 from orbitsr.library.kinematic import KinematicLibrary, make_term
 from orbitsr.loadshare import load_share
-from orbitsr.run import Run
+from orbitsr.run import Run, require_same_stage
 from orbitsr.search.linear import Data, fit, hac_covariance
 
 __all__ = [
@@ -113,18 +113,9 @@ def operating_point(run: Run, kin: Kinematics | None = None) -> OperatingPoint:
 
 def check_pair(measured: Run, simulated: Run) -> None:
     """Refuse runs of different gearboxes, sample rates or speeds (beyond 1 %)."""
-    diff = measured.gearbox.difference(simulated.gearbox)
-    if diff is not None:
-        key, mine, theirs = diff
-        raise GapError(
-            f"{simulated.name} models another gearbox than {measured.name}: /gearbox {key} "
-            f"is {theirs} there and {mine} in the measurement"
-        )
-    if measured.sample_rate_hz != simulated.sample_rate_hz:
-        raise GapError(
-            f"{simulated.name} is sampled at {simulated.sample_rate_hz:g} Hz, {measured.name} "
-            f"at {measured.sample_rate_hz:g} Hz: resample the simulation to match"
-        )
+    require_same_stage(
+        measured, simulated, GapError, "the measurement", "simulate the measured gearbox"
+    )
     rm = Kinematics.from_run(measured).carrier_rpm
     rs = Kinematics.from_run(simulated).carrier_rpm
     if abs(rs - rm) > SPEED_TOLERANCE * abs(rm):

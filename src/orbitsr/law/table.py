@@ -23,7 +23,7 @@ import numpy as np
 from orbitsr.diagnose.decompose import decompose, line_key, terms_for
 from orbitsr.exceptions import LawError
 from orbitsr.kinematics import Kinematics
-from orbitsr.run import Run
+from orbitsr.run import Run, require_same_stage
 
 __all__ = ["VARIABLES", "ComponentData", "LawTable", "law_table"]
 
@@ -238,13 +238,10 @@ def law_table(
         )
     first = runs[0]
     for run in runs[1:]:
-        diff = first.gearbox.difference(run.gearbox)
-        if diff is not None:
-            key, mine, theirs = diff
-            raise LawError(
-                f"{run.name} is of another gearbox than {first.name}: /gearbox {key} is "
-                f"{theirs} there and {mine} in {first.name}; laws need one gearbox"
-            )
+        # runs sampled differently are decomposed each on its own: only the stage must match
+        require_same_stage(
+            first, run, LawError, "the first run", "laws need one gearbox", sample_rate=False
+        )
     notes: list[str] = []
     terms = terms_for(runs)
     decs = [decompose(r, terms) for r in runs]
