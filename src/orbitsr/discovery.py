@@ -30,6 +30,7 @@ from orbitsr.run import Run
 from orbitsr.search import get_engine
 from orbitsr.search.base import SearchBackend, SearchProblem
 from orbitsr.search.linear import Data, Fit, Gram
+from orbitsr.threads import one_blas_thread
 from orbitsr.verify.analytic import AnalyticCheck, check_analytic
 from orbitsr.verify.metrics import (
     Goodness,
@@ -348,6 +349,7 @@ def _candidates(
     return kept
 
 
+@one_blas_thread
 def discover(
     run: Run,
     *,

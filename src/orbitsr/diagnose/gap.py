@@ -45,6 +45,7 @@ from orbitsr.library.custom import fixed_frequency_term
 from orbitsr.run import Run
 from orbitsr.search.linear import Data, design, hac_covariance
 from orbitsr.search.linear import fit as fit_terms
+from orbitsr.threads import one_blas_thread
 
 __all__ = ["GAP_SCHEMA", "GapResult", "gap"]
 
@@ -263,6 +264,7 @@ def _pairs(
     return out, label
 
 
+@one_blas_thread
 def gap(
     measured: Run,
     simulated: Run,

@@ -20,6 +20,7 @@ from orbitsr.law.result import LAWS_SCHEMA, Law, Laws
 from orbitsr.law.search import n_symbols, search_amplitude, search_phasor, select
 from orbitsr.law.table import VARIABLES, LawTable, law_table
 from orbitsr.run import Run
+from orbitsr.threads import one_blas_thread
 
 __all__ = ["LAWS_SCHEMA", "VARIABLES", "Law", "LawTable", "Laws", "law_table", "laws"]
 
@@ -27,6 +28,7 @@ log = logging.getLogger(__name__)
 ENGINES = ("embedded", "operon")
 
 
+@one_blas_thread
 def laws(
     runs: Sequence[Run | str | Path],
     variables: Sequence[str] | None = None,

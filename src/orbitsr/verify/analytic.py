@@ -28,9 +28,8 @@ from typing import Any
 import numpy as np
 
 from orbitsr.kinematics import Kinematics
-from orbitsr.library.kinematic import make_term
 from orbitsr.pareto import PAPER_R2, ParetoFront
-from orbitsr.search.linear import Data, Fit, design, hac_covariance
+from orbitsr.search.linear import Data, Fit, hac_covariance
 from orbitsr.verify.constrained import (
     BLOCKS,
     Identity,
@@ -40,7 +39,7 @@ from orbitsr.verify.constrained import (
     identity,
     wald_extras,
 )
-from orbitsr.verify.metrics import TermStats, total_sum_of_squares
+from orbitsr.verify.metrics import TermStats
 
 __all__ = ["PAPER_TERMS", "AnalyticCheck", "check_analytic", "paper_parameters"]
 
@@ -125,25 +124,6 @@ def _wrap(x: float) -> float:
     return float((x + math.pi) % (2 * math.pi) - math.pi)
 
 
-def _circle_r2(data: Data, kin: Kinematics) -> float:
-    """R² of Eqs. 4–5 alone: the three paper terms, one whirl direction each.
-
-    Each term takes the direction it has when the three are fitted freely, so
-    Eqs. 1–2's mirrored pairing is covered too.
-    """
-    terms = [make_term(kin, v[2], v[3]) for v in PAPER_TERMS.values()]
-    phi = design(terms, data.theta_c, data.t)
-    free, *_ = np.linalg.lstsq(phi, data.w, rcond=None)
-    keep = [0]
-    for k in range(len(terms)):
-        forward = abs(free[1 + 2 * k]) >= abs(free[2 + 2 * k])
-        keep.append(1 + 2 * k + (0 if forward else 1))
-    coef, *_ = np.linalg.lstsq(phi[:, keep], data.w, rcond=None)
-    rss = float(np.sum(np.abs(data.w - phi[:, keep] @ coef) ** 2))
-    tss = total_sum_of_squares(data)
-    return 1.0 - rss / tss if tss > 0 else float("nan")
-
-
 def _lists(components: list[str]) -> tuple[list[str], list[str], list[str]]:
     matched = [c for c in PAPER_TERMS if c in components]
     missing = [c for c in PAPER_TERMS if c not in components]
@@ -186,7 +166,7 @@ def check_analytic(
                 "whirl": w,
             }
         )
-    r2 = _circle_r2(data, kin)
+    r2 = constrained.r2  # Eqs. 4-5 alone, each term in its discovered handedness
     return AnalyticCheck(
         parameters=params,
         standard_errors=ses,

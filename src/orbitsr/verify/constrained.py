@@ -94,22 +94,30 @@ def _wrap(x: float) -> float:
     return float((x + math.pi) % (2 * math.pi) - math.pi)
 
 
-def _sandwich(phi_of: Any, data: Data, coef: np.ndarray, blocks: int) -> np.ndarray:
-    """Per-coefficient per-axis variance from batch means of the score Φᴴr."""
+def _block_fit(phi_of: Any, data: Data, blocks: int) -> tuple[np.ndarray, float, np.ndarray]:
+    """Least squares and its batch-means covariance in one pass over the data.
+
+    Per block b only Φ_bᴴΦ_b and Φ_bᴴw_b are kept: the fit is c = (ΣG_b)⁻¹Σh_b
+    and each block's score is Φ_bᴴr_b = h_b − G_b c, so the sandwich
+    G⁻¹(Σ s_b s_bᴴ)G⁻¹ needs no second pass. Returns (c, rss, per-axis var).
+    """
     n = data.n
     blocks = max(2, min(blocks, n // 8))
     edges = np.linspace(0, n, blocks + 1).astype(int)
-    p = coef.size
-    s = np.zeros((blocks, p), complex)
-    g = np.zeros((p, p), complex)
+    gs, hs, ww = [], [], 0.0
     for b in range(blocks):
         sl = slice(edges[b], edges[b + 1])
         phi = phi_of(sl)
-        s[b] = hproj(phi, data.w[sl] - phi @ coef)
-        g += herm(phi)
+        gs.append(herm(phi))
+        hs.append(hproj(phi, data.w[sl]))
+        ww += float(np.vdot(data.w[sl], data.w[sl]).real)
+    g, h = sum(gs), sum(hs)
+    coef = np.linalg.solve(g, h)
+    rss = max(ww - float(np.vdot(h, coef).real), 0.0)
+    s = np.array([hb - gb @ coef for gb, hb in zip(gs, hs, strict=True)])
     ginv = np.linalg.inv(g)
     cov = blocks / (blocks - 1) * ginv @ (s.T @ s.conj()) @ ginv.conj().T
-    return np.real(np.diag(cov)) / 2
+    return coef, rss, np.real(np.diag(cov)) / 2
 
 
 def fit_paper(
@@ -134,11 +142,8 @@ def fit_paper(
     def phi_of(sl: slice) -> np.ndarray:
         return design(terms, data.theta_c[sl], data.t[sl])[:, cols]
 
-    phi = phi_of(slice(None))
-    coef, *_ = np.linalg.lstsq(phi, data.w, rcond=None)
-    rss = float(np.sum(np.abs(data.w - phi @ coef) ** 2))
+    coef, rss, var = _block_fit(phi_of, data, blocks)
     tss = float(np.sum(np.abs(data.w - data.w.mean()) ** 2))
-    var = _sandwich(phi_of, data, coef, blocks)
     params: dict[str, float] = {}
     ses: dict[str, float] = {}
     phasors: dict[str, complex] = {"offset": complex(coef[0])}
