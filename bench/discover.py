@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from orbitsr import Kinematics, open_run
 from orbitsr.discovery import discover
@@ -96,8 +97,11 @@ def main() -> None:
                 t0 = time.perf_counter()
                 discover(open_run(path))
                 times.append(time.perf_counter() - t0)
-                base.append(lstsq_baseline(sim.run))
-                seconds_pass, columns = chunked_baseline(path)
+                # the baselines under the same one-BLAS-thread rule discover runs with,
+                # so the ratio compares the work, not the machine's contention
+                with threadpool_limits(limits=1, user_api="blas"):
+                    base.append(lstsq_baseline(sim.run))
+                    seconds_pass, columns = chunked_baseline(path)
                 chunked.append(seconds_pass)
             rows.append(
                 (
