@@ -13,6 +13,7 @@ all constants together, which also gives their covariance.
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -167,23 +168,27 @@ def polish(
             sol = least_squares(resid, p0, method="lm", x_scale="jac", max_nfev=200 * p0.size)
         if np.isfinite(sol.x).all() and np.sum(resid(sol.x) ** 2) <= np.sum(resid(p0) ** 2):
             best = sol.x
-    jac = _jacobian(resid, best)
-    try:
-        cov = np.linalg.pinv(jac.T @ jac)
-    except np.linalg.LinAlgError:
-        cov = np.full((best.size, best.size), np.nan)
+    cov = np.full((best.size, best.size), np.nan)
+    with np.errstate(all="ignore"):  # a step into where the form is undefined reads 1e150
+        jac = _jacobian(resid, best)
+        info = jac.T @ jac
+        if np.isfinite(info).all():
+            try:
+                cov = np.linalg.pinv(info)
+            except np.linalg.LinAlgError:
+                pass
     theta = float(best[-1]) if fitted.theta is not None else None
     outer = best[:-1] if fitted.theta is not None else best
     chi2 = float(np.sum(resid(best) ** 2))
     return FittedForm(fitted.form, np.array(outer), theta, chi2), cov
 
 
-def _jacobian(resid: object, p: np.ndarray) -> np.ndarray:
-    f0 = resid(p)  # type: ignore[operator]
+def _jacobian(resid: Callable[[np.ndarray], np.ndarray], p: np.ndarray) -> np.ndarray:
+    f0 = resid(p)
     cols = []
     for j in range(p.size):
         h = 1e-6 * max(abs(p[j]), 1e-3)
         q = p.copy()
         q[j] += h
-        cols.append((resid(q) - f0) / h)  # type: ignore[operator]
+        cols.append((resid(q) - f0) / h)
     return np.stack(cols, axis=1)

@@ -171,9 +171,9 @@ class Laws:
             sel = self.law(component).selected
             if sel is None:
                 raise LawError(f"{component!r} has no selected law")
-            return float(sel.predict(x)[0])  # type: ignore[operator]
+            return float(sel.predict(x)[0])
         return {
-            law.component: float(law.selected.predict(x)[0])  # type: ignore[operator]
+            law.component: float(law.selected.predict(x)[0])
             for law in self.laws
             if law.selected is not None
         }

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any
@@ -50,11 +51,15 @@ class Candidate:
     n_parameters: int
     expression: sp.Expr
     parameters: list[dict[str, Any]]
-    predict: object  # callable: (R, V) -> amplitudes in m
+    predict: Callable[[np.ndarray], np.ndarray]  # (R, V) variables -> amplitudes, m
     loo_rmse_m: float = math.nan
     score: float = 0.0
     bic: float = math.nan
     phasor_expression: tuple[sp.Expr, sp.Expr] | None = None  # (re, im) in m
+    # what a leave-one-run-out refit starts from: the fitted form (amplitude laws)
+    # or the monomials' exponents (phasor laws)
+    fitted: FittedForm | None = None
+    exponents: tuple[tuple[int, ...], ...] | None = None
 
     @property
     def loss(self) -> float:
@@ -121,8 +126,8 @@ def _candidate_from(
         expression=pol.sympy(_symbols(names), unit=UNIT),
         parameters=_parameters(pol.packed * unit, cov, 1.0, labels),
         predict=predict,
+        fitted=pol,
     )
-    cand._fitted = pol  # type: ignore[attr-defined]
     return cand
 
 
@@ -132,19 +137,21 @@ def search_amplitude(
     se_m: np.ndarray,
     names: list[str],
     max_complexity: int = 9,
-    progress: object = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Front:
     """The amplitude front over every enumerated form."""
     n = amp_m.size
     y, w = amp_m / UNIT, 1.0 / (se_m / UNIT) ** 2
-    forms = _forms(x.shape[1], max_complexity, max(1, min(4, n - 2)))
+    # constants: at most four, and one fewer than the runs (at the minimum of three runs a
+    # line a + b·x is the law to find, leaving one degree of freedom; its LOO is n/a)
+    forms = _forms(x.shape[1], max_complexity, max(min(2, n - 1), min(4, n - 2)))
     best: dict[int, list[FittedForm]] = {}
     for i, form in enumerate(forms):
         fitted = fit_form(form, x, y, w)
         if fitted is not None:
             best.setdefault(form.complexity, []).append(fitted)
         if progress is not None and i % 200 == 0:
-            progress(i, len(forms))  # type: ignore[operator]
+            progress(i, len(forms))
     cands = []
     for fits in best.values():
         # polish the three best of each complexity: the grid optimum is close, not exact
@@ -157,7 +164,9 @@ def search_amplitude(
 
 
 def _loo_amplitude(cand: Candidate, x: np.ndarray, y: np.ndarray, w: np.ndarray) -> float:
-    fitted: FittedForm = cand._fitted  # type: ignore[attr-defined]
+    fitted = cand.fitted
+    if fitted is None:
+        return math.nan
     errs = []
     for i in range(y.size):
         keep = np.arange(y.size) != i
@@ -215,7 +224,9 @@ def search_phasor(
             sw = np.sqrt(wp)
             aw = a * sw[:, None]
             norms = np.linalg.norm(aw, axis=0)
-            if (norms == 0).any() or np.linalg.cond(aw / norms) > 1e8:
+            if not np.isfinite(aw).all() or (norms == 0).any():
+                continue
+            if np.linalg.cond(aw / norms) > 1e8:
                 continue
             coef, *_ = np.linalg.lstsq(aw, p * sw, rcond=None)
             pred = a @ coef
@@ -252,8 +263,8 @@ def search_phasor(
                 parameters=params,
                 predict=predict,
                 phasor_expression=(re, im),
+                exponents=exps,
             )
-            cand._exps = exps  # type: ignore[attr-defined]
             cands.append(cand)
     members = _pareto(cands)
     for m in members:
@@ -271,7 +282,9 @@ def _size(m: sp.Expr) -> int:
 
 
 def _loo_phasor(cand: Candidate, x: np.ndarray, p: np.ndarray, wp: np.ndarray) -> float:
-    exps = cand._exps  # type: ignore[attr-defined]
+    exps = cand.exponents
+    if exps is None:
+        return math.nan
     errs = []
     for i in range(p.size):
         keep = np.arange(p.size) != i
