@@ -14,6 +14,7 @@ as well as for the amplitude.
 from __future__ import annotations
 
 import difflib
+import hashlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -40,6 +41,8 @@ PRESENT_Z = 5.0  # a component is tabulated where it stands this many SE clear i
 PRESENT_M = 5e-8
 VARYING = 1e-3  # relative spread below which a variable is constant across the runs
 FOLLOWS = 0.98  # |correlation| above which a variable adds nothing to one chosen before
+MAX_MAGNITUDE = 1e6  # |variable| in kN, kN·m or rpm beyond which no gearbox runs
+SE_FLOOR_M = 1e-12  # a phasor SE below a picometre is no probe's (a run without noise)
 
 
 @dataclass(frozen=True)
@@ -118,10 +121,31 @@ def _operating(run: Run, kin: Kinematics, decomposition: object) -> dict[str, fl
     }
 
 
+def _check_magnitude(name: str, column: Sequence[float | None], runs: Sequence[str]) -> None:
+    """Refuse a value no gearbox runs at (a unit slip, a corrupt attribute): the law
+    search evaluates squares and exponentials of the variables in their own units."""
+    for run, v in zip(runs, column, strict=True):
+        if v is not None and math.isfinite(v) and abs(v) > MAX_MAGNITUDE:
+            raise LawError(
+                f"{run}: {name} ({VARIABLES[name]}) is {v:.4g}; expected a magnitude of at "
+                f"most {MAX_MAGNITUDE:.0e} (kN, kN·m or rpm): check the run's units, or leave "
+                "it out of --vars"
+            )
+
+
 def _choose_variables(
-    values: dict[str, list[float | None]], wanted: Sequence[str] | None, notes: list[str]
+    values: dict[str, list[float | None]],
+    wanted: Sequence[str] | None,
+    notes: list[str],
+    runs: Sequence[str],
 ) -> dict[str, np.ndarray]:
     if wanted is not None:
+        if not wanted:
+            raise LawError(
+                "--vars names no operating variable: expected one or more of "
+                f"{', '.join(VARIABLES)}, comma-separated; leave --vars out to use every one "
+                "that varies"
+            )
         chosen: dict[str, np.ndarray] = {}
         for name in wanted:
             if name not in VARIABLES:
@@ -131,19 +155,35 @@ def _choose_variables(
                     f"unknown operating variable {name!r}: expected one of "
                     f"{', '.join(VARIABLES)}.{hint}"
                 )
+            if name in chosen:
+                continue
             column = values[name]
             missing = [i for i, v in enumerate(column) if v is None or not math.isfinite(v)]
             if missing:
                 raise LawError(
                     f"variable {name!r} ({VARIABLES[name]}) is missing in {len(missing)} of "
-                    f"{len(column)} runs: give it in every run or leave it out of --vars"
+                    f"{len(column)} runs (first: {runs[missing[0]]}): give it in every run "
+                    "or leave it out of --vars"
                 )
-            chosen[name] = np.array(column, float)
+            _check_magnitude(name, column, runs)
+            arr = np.array(column, float)
+            if np.ptp(arr) <= VARYING * max(float(np.max(np.abs(arr))), 1e-12):
+                raise LawError(
+                    f"variable {name!r} ({VARIABLES[name]}) is {arr[0]:.4g} in every run: "
+                    "a law cannot depend on it; give runs at different values of it, or "
+                    "leave it out of --vars"
+                )
+            chosen[name] = arr
         return chosen
     chosen = {}
+    partial: list[str] = []
     for name, column in values.items():
-        if any(v is None or not math.isfinite(v) for v in column):
+        given = [v is not None and math.isfinite(v) for v in column]
+        if not all(given):
+            if any(given):
+                partial.append(f"{name}: {sum(given)} of {len(column)} runs")
             continue
+        _check_magnitude(name, column, runs)
         arr = np.array(column, float)
         spread = np.ptp(arr) / max(np.max(np.abs(arr)), 1e-12)
         if spread <= VARYING:
@@ -164,10 +204,13 @@ def _choose_variables(
             )
             continue
         chosen[name] = arr
+    notes.extend(f"{p} give it, not every run: left out of the laws" for p in partial)
     if not chosen:
+        also = f"; given in only some runs: {', '.join(partial)}" if partial else ""
         raise LawError(
             "no operating variable varies across the runs (load, torque, speed and moment "
-            "are the same in all): laws need runs at different operating points"
+            f"are the same in all{also}): laws need runs at different operating points, "
+            "each giving the variable"
         )
     return chosen
 
@@ -198,6 +241,47 @@ def windows(run: Run, window_s: float) -> list[tuple[Run, float]]:
     return out
 
 
+def _refuse_repeats(runs: Sequence[Run]) -> None:
+    """One run given twice would count one operating point twice (and make its
+    scatter look like agreement); a constant /sun channel has no orbit, and its
+    zero standard error would pin every law to it."""
+    keys: list[str] = []
+    for run in runs:
+        digest = hashlib.blake2b(digest_size=16)
+        for key in ("/sun/y", "/sun/z"):
+            channel = run.data.get(key)
+            if channel is None:
+                continue
+            digest.update(np.ascontiguousarray(channel).tobytes())
+            valid = np.asarray(channel, float)
+            valid = valid[np.isfinite(valid)]
+            if valid.size and np.all(valid == valid[0]):
+                raise LawError(
+                    f"{run.name}: {key} is {valid[0]:g} m at every sample; expected a measured "
+                    "orbit (a probe that moves, with noise): check the channel (orbitsr "
+                    "inspect) or leave the run out"
+                )
+        keys.append(digest.hexdigest())
+    if len(runs) > 1 and len(set(keys)) == 1:
+        raise LawError(
+            f"no operating variable varies across the runs: {runs[0].name} is given "
+            f"{len(runs)} times (or copies of it); laws need runs at different operating "
+            "points: give each run once, three or more"
+        )
+    seen: dict[str, str] = {}
+    for run, key in zip(runs, keys, strict=True):
+        if key in seen:
+            what = (
+                f"{run.name} is given twice"
+                if run.name == seen[key]
+                else f"{run.name} holds the same /sun samples as {seen[key]} (a copy of it?)"
+            )
+            raise LawError(
+                f"{what}; expected each run once, one operating point each: leave the repeat out"
+            )
+        seen[key] = run.name
+
+
 def law_table(
     runs: Sequence[Run], variables: Sequence[str] | None = None, window_s: float | None = None
 ) -> LawTable:
@@ -216,6 +300,7 @@ def law_table(
         window): laws within one long run whose load varies.
     """
     runs = list(runs)
+    _refuse_repeats(runs)
     origins = [0.0] * len(runs)
     if window_s is not None:
         if not (math.isfinite(window_s) and window_s > 0):
@@ -246,10 +331,10 @@ def law_table(
     terms = terms_for(runs)
     decs = [decompose(r, terms) for r in runs]
     raw: dict[str, list[float | None]] = {v: [] for v in VARIABLES}
-    for run, dec in zip(runs, decs, strict=True):
+    for dec in decs:
         for k, v in _operating(run, Kinematics.from_run(run), dec).items():
             raw[k].append(v)
-    chosen = _choose_variables(raw, variables, notes)
+    chosen = _choose_variables(raw, variables, notes, [r.name for r in runs])
     kin = Kinematics.from_run(first)
     # back to each run's own phase origin: a window starting at carrier angle θ₀
     # holds a shaft-fixed phasor of order q as P·e^{±iqθ₀}
@@ -258,6 +343,16 @@ def law_table(
     turn = np.exp(-1j * d * q * np.array(origins)[:, None, None])
     phasors = np.stack([dec.phasor for dec in decs]) * turn  # (R, K, 2)
     var = np.stack([d.var for d in decs])
+    for i, run in enumerate(runs):
+        if not (np.isfinite(phasors[i]).all() and np.isfinite(var[i]).all()):
+            raise LawError(
+                f"{run.name}: its decomposition gives phasors or standard errors that are not "
+                "finite numbers; expected a run whose /sun/y and /sun/z hold a measured orbit: "
+                "check those channels (orbitsr inspect) or leave the run out"
+            )
+    # a run without noise (all zeros, a noiseless simulation) has SE 0: weight it as a
+    # picometre's SE, not infinitely
+    var = np.maximum(var, SE_FLOOR_M**2)
     comps = []
     for j, term in enumerate(terms):
         amp = np.abs(phasors[:, j, :])
