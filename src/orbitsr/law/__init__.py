@@ -11,8 +11,9 @@ leave-one-run-out prediction error.
 from __future__ import annotations
 
 import logging
+import numbers
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
 from orbitsr.exceptions import LawError
@@ -72,14 +73,40 @@ def laws(
             f"unknown law engine {engine!r}: expected one of {', '.join(ENGINES)} "
             "(PySR searches single runs in `orbitsr discover`, not law tables yet)"
         )
-    if not 3 <= int(max_complexity) <= 11:
-        raise LawError(f"max_complexity must be 3 to 11, got {max_complexity}")
+    if (
+        isinstance(max_complexity, bool)
+        or not isinstance(max_complexity, numbers.Integral)
+        or not 3 <= int(max_complexity) <= 11
+    ):
+        raise LawError(
+            f"max_complexity must be a whole number of nodes from 3 to 11, got "
+            f"{max_complexity!r}: give e.g. 9 (the default)"
+        )
+    if window_s is not None and (
+        isinstance(window_s, bool) or not isinstance(window_s, numbers.Real)
+    ):
+        raise LawError(
+            f"window_s must be a positive number of seconds, got {window_s!r} "
+            f"({type(window_s).__name__}): give e.g. 60.0"
+        )
+    if isinstance(runs, (str, Path, Run)) or not isinstance(runs, Iterable):
+        raise LawError(
+            f"runs must be a list of three or more runs or run files, got {runs!r:.80}: "
+            "give e.g. ['m200kN.h5', 'rated.h5', 'p200kN.h5']"
+        )
     t0 = time.perf_counter()
     loaded = [r if isinstance(r, Run) else open_run(r) for r in runs]
-    table = law_table(loaded, variables, window_s)
+    table = law_table(loaded, _names(variables, "variables"), window_s)
     comps = table.components
-    if components is not None:
-        comps = [table.component(c) for c in components]
+    wanted = _names(components, "components")
+    if wanted == []:
+        raise LawError(
+            "components names no component: expected one or more names such as "
+            f"{', '.join(c.component for c in comps[:3]) or 'carrier_1p'}; give None for "
+            "every component"
+        )
+    if wanted is not None:
+        comps = [table.component(c) for c in wanted]
     x = table.matrix()
     names = list(table.variables)
     found = []
@@ -97,3 +124,26 @@ def laws(
         if progress is not None:
             progress(i + 1, len(comps))
     return Laws(table, found, engine, int(max_complexity), time.perf_counter() - t0)
+
+
+def _names(value: str | Sequence[str] | None, what: str) -> list[str] | None:
+    """Names as a list without repeats (first kept); a string is one comma-separated list."""
+    if value is None:
+        return None
+    if isinstance(value, str):
+        value = [v.strip() for v in value.split(",") if v.strip()]
+    if not isinstance(value, Iterable):
+        raise LawError(
+            f"{what} must be a list of names, got {value!r} ({type(value).__name__}): "
+            "give e.g. ['non_torque_load_kN']"
+        )
+    out: list[str] = []
+    for v in value:
+        if not isinstance(v, str):
+            raise LawError(
+                f"{what} must be names (str), got {v!r} ({type(v).__name__}) among them: "
+                "give e.g. ['non_torque_load_kN']"
+            )
+        if v not in out:
+            out.append(v)
+    return out
