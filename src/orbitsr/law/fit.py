@@ -12,6 +12,7 @@ all constants together, which also gives their covariance.
 
 from __future__ import annotations
 
+import contextlib
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -173,10 +174,8 @@ def polish(
         jac = _jacobian(resid, best)
         info = jac.T @ jac
         if np.isfinite(info).all():
-            try:
+            with contextlib.suppress(np.linalg.LinAlgError):  # cov stays NaN: SE n/a
                 cov = np.linalg.pinv(info)
-            except np.linalg.LinAlgError:
-                pass
     theta = float(best[-1]) if fitted.theta is not None else None
     outer = best[:-1] if fitted.theta is not None else best
     chi2 = float(np.sum(resid(best) ** 2))
