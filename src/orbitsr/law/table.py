@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from orbitsr.diagnose.decompose import decompose, line_key, terms_for
+from orbitsr.diagnose.decompose import Decomposition, decompose, line_key, terms_for
 from orbitsr.exceptions import LawError
 from orbitsr.kinematics import Kinematics
 from orbitsr.run import Run, require_same_stage
@@ -111,8 +111,8 @@ class LawTable:
         raise LawError(f"no component {name!r} in the table (it holds {', '.join(names)}).{hint}")
 
 
-def _operating(run: Run, kin: Kinematics, decomposition: object) -> dict[str, float | None]:
-    op = decomposition.op  # type: ignore[attr-defined]
+def _operating(decomposition: Decomposition) -> dict[str, float | None]:
+    op = decomposition.op
     return {
         "non_torque_load_kN": op.non_torque_load_kN,
         "torque_kNm": op.torque_kNm,
@@ -332,7 +332,7 @@ def law_table(
     decs = [decompose(r, terms) for r in runs]
     raw: dict[str, list[float | None]] = {v: [] for v in VARIABLES}
     for dec in decs:
-        for k, v in _operating(run, Kinematics.from_run(run), dec).items():
+        for k, v in _operating(dec).items():
             raw[k].append(v)
     chosen = _choose_variables(raw, variables, notes, [r.name for r in runs])
     kin = Kinematics.from_run(first)
