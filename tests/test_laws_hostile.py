@@ -174,3 +174,33 @@ def test_sigint_leaves_nothing(runs: list[Path], tmp_path: Path) -> None:
     assert err.strip().splitlines()[-1] == "Interrupted"
     assert "Traceback" not in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_housing_fixed_probes_are_refused_by_laws_and_gap() -> None:
+    """Seen from the housing a backward carrier 1p is the constant offset and one line's
+    two whirls are two terms: laws and gap refuse such runs with one clear line."""
+    from orbitsr.diagnose import gap
+    from orbitsr.exceptions import GapError
+
+    gb = orbitsr.Gearbox(99, 39, 21, 3, 20.0)
+    n, fs, wc = 6000, 100.0, 22.1 * 2 * np.pi / 60
+    t = np.arange(n) / fs
+    runs = []
+    for k, load in enumerate((-100.0, 0.0, 100.0)):
+        w = (40e-6 + 0.05e-6 * load) * np.exp(2j * wc * t) + 1e-7 * np.exp(1j * k * t)
+        runs.append(
+            orbitsr.Run(
+                gb,
+                fs,
+                {"/sun/z": w.real, "/sun/y": w.imag, "/speed/main_shaft": np.full(n, wc)},
+                non_torque_load_kN=load,
+                sun_frame="fixed",
+                name=f"fixed{k}.h5",
+            )
+        )
+    with pytest.raises(
+        LawError, match=r"fixed0.h5 has housing-fixed sun probes .*`orbitsr discover`"
+    ):
+        orbitsr.laws(runs)
+    with pytest.raises(GapError, match=r"housing-fixed sun probes .*the gap diagnosis"):
+        gap(runs[0], runs[1])

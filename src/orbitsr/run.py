@@ -28,6 +28,7 @@ __all__ = [
     "Gearbox",
     "Run",
     "check_lengths",
+    "require_carrier_frame",
     "require_same_stage",
 ]
 
@@ -508,4 +509,22 @@ def require_same_stage(
         raise error(
             f"{other.name} is sampled at {other.sample_rate_hz:g} Hz, {role} "
             f"{reference.name} at {reference.sample_rate_hz:g} Hz: resample one so they match"
+        )
+
+
+def require_carrier_frame(run: Run, error: type[Exception], what: str) -> None:
+    """Refuse a run whose sun probes are housing-fixed (``/sun`` frame = fixed).
+
+    Seen from the housing, a carrier-fixed line of order q shows at q ± 1 and
+    a backward 1p becomes the constant offset, so one line's two whirls are two
+    terms and the carrier 1p is no line at all: ``what`` (the gap diagnosis,
+    the laws) would tabulate them under repeated or missing names. Discovery
+    handles the frame; these do not yet.
+    """
+    if run.sun_frame != "carrier":
+        raise error(
+            f"{run.name} has housing-fixed sun probes (/sun frame = {run.sun_frame!r}): {what} "
+            "works in the carrier frame only so far (there a backward carrier 1p is a line, "
+            "not the constant offset): discover the run with `orbitsr discover`, which "
+            "handles the frame"
         )

@@ -24,7 +24,7 @@ from orbitsr.kinematics import Kinematics
 from orbitsr.library.base import Term, display_name
 from orbitsr.library.kinematic import KinematicLibrary, make_term
 from orbitsr.loadshare import load_share
-from orbitsr.run import Run, require_same_stage
+from orbitsr.run import Run, require_carrier_frame, require_same_stage
 from orbitsr.search.linear import Data, fit, hac_covariance
 
 __all__ = [
@@ -112,7 +112,10 @@ def operating_point(run: Run, kin: Kinematics | None = None) -> OperatingPoint:
 
 
 def check_pair(measured: Run, simulated: Run) -> None:
-    """Refuse runs of different gearboxes, sample rates or speeds (beyond 1 %)."""
+    """Refuse runs of different gearboxes, sample rates or speeds (beyond 1 %), and
+    housing-fixed probes."""
+    for run in (measured, simulated):
+        require_carrier_frame(run, GapError, "the gap diagnosis")
     require_same_stage(
         measured, simulated, GapError, "the measurement", "simulate the measured gearbox"
     )

@@ -24,7 +24,7 @@ import numpy as np
 from orbitsr.diagnose.decompose import Decomposition, decompose, line_key, terms_for
 from orbitsr.exceptions import LawError
 from orbitsr.kinematics import Kinematics
-from orbitsr.run import Run, require_same_stage
+from orbitsr.run import Run, require_carrier_frame, require_same_stage
 
 __all__ = ["VARIABLES", "ComponentData", "LawTable", "law_table"]
 
@@ -300,6 +300,8 @@ def law_table(
         window): laws within one long run whose load varies.
     """
     runs = list(runs)
+    for run in runs:
+        require_carrier_frame(run, LawError, "laws")
     _refuse_repeats(runs)
     origins = [0.0] * len(runs)
     if window_s is not None:
