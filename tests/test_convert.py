@@ -465,7 +465,7 @@ def _convert(tmp_path, source, run="", n_planets="3", scale="", extra=()):
     return result, out
 
 
-def _refused(result, out, *words):
+def assert_refused(result, out, *words):
     assert result.exit_code == 2, result.output
     lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("Error: "), result.stderr
@@ -490,7 +490,7 @@ def test_non_numeric_cells_are_refused_naming_the_column_count_and_first_row(
     tmp_path, cells, shown
 ):
     result, out = _convert(tmp_path, _rig(tmp_path, cells))
-    line = _refused(result, out, "rig.csv", "column 'y'", "data row 8", shown)
+    line = assert_refused(result, out, "rig.csv", "column 'y'", "data row 8", shown)
     assert f"{len(cells)} cell" in line
     if "1,5" in shown:
         assert "decimal comma" in line
@@ -505,7 +505,7 @@ def test_empty_and_nan_cells_are_dropouts(tmp_path):
 
 def test_an_infinite_cell_blames_the_source_not_the_output(tmp_path):
     result, out = _convert(tmp_path, _rig(tmp_path, {7: "inf"}))
-    line = _refused(result, out, "rig.csv", "/sun/y", "column 'y'")
+    line = assert_refused(result, out, "rig.csv", "/sun/y", "column 'y'")
     assert "rig.h5" not in line
 
 
@@ -527,7 +527,7 @@ def test_an_infinite_cell_blames_the_source_not_the_output(tmp_path):
 )
 def test_map_values_of_the_wrong_kind_are_refused(tmp_path, run, scale, words):
     result, out = _convert(tmp_path, _rig(tmp_path), run=run, scale=scale)
-    line = _refused(result, out, "map", *words)
+    line = assert_refused(result, out, "map", *words)
     assert "rig.h5" not in line
 
 
@@ -561,13 +561,13 @@ def test_absurd_gearbox_values_are_refused_at_once(tmp_path, n_planets, words):
 
     start = time.monotonic()
     result, out = _convert(tmp_path, _rig(tmp_path), n_planets=n_planets)
-    _refused(result, out, "map [gearbox]", *words)
+    assert_refused(result, out, "map [gearbox]", *words)
     assert time.monotonic() - start < 5
 
 
 def test_a_resample_rate_that_would_make_a_huge_grid_is_refused(tmp_path):
     result, out = _convert(tmp_path, _rig(tmp_path), extra=("--resample", "1e9"))
-    _refused(result, out, "rig.csv", "at most 10 per row", "--resample")
+    assert_refused(result, out, "rig.csv", "at most 10 per row", "--resample")
 
 
 @pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="POSIX FIFOs")
@@ -599,5 +599,5 @@ def test_a_fifo_is_refused_at_once_never_read(tmp_path, which):
 
 def test_a_scale_that_overflows_is_refused_without_a_runtime_warning(tmp_path):
     result, target = _convert(tmp_path, _rig(tmp_path, {7: "1e300"}), scale=", scale = 1e20")
-    _refused(result, target, "rig.csv", "'/sun/y' value 1e+300", "too large for a float")
+    assert_refused(result, target, "rig.csv", "'/sun/y' value 1e+300", "too large for a float")
     assert "RuntimeWarning" not in result.output

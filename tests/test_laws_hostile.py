@@ -50,7 +50,7 @@ def _laws(*args: object) -> Result:
     return CliRunner().invoke(main, ["laws", *map(str, args)])
 
 
-def _refused(result: Result, *words: str) -> str:
+def assert_refused(result: Result, *words: str) -> str:
     assert result.exit_code == 2, (result.exit_code, result.output, result.exception)
     lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("Error: "), result.stderr
@@ -69,18 +69,20 @@ def _strict_json(path: Path) -> dict:
 
 @pytest.mark.parametrize("value", ["", " , ", ","])
 def test_vars_naming_nothing_is_refused(runs: list[Path], value: str) -> None:
-    _refused(_laws(*runs, "--vars", value), "--vars names no operating variable")
+    assert_refused(_laws(*runs, "--vars", value), "--vars names no operating variable")
 
 
 def test_the_same_run_twice_is_refused(runs: list[Path], tmp_path: Path) -> None:
-    _refused(_laws(runs[0], runs[0], runs[1], runs[2]), "given twice", "leave the repeat out")
+    assert_refused(
+        _laws(runs[0], runs[0], runs[1], runs[2]), "given twice", "leave the repeat out"
+    )
     copy = tmp_path / "copy.h5"
     shutil.copy(runs[1], copy)
-    _refused(_laws(*runs[:3], copy), "same /sun samples", str(runs[1]))
+    assert_refused(_laws(*runs[:3], copy), "same /sun samples", str(runs[1]))
 
 
 def test_a_constant_variable_in_vars_is_refused(runs: list[Path]) -> None:
-    _refused(_laws(*runs, "--vars", "torque_kNm"), "torque_kNm", "325 in every run")
+    assert_refused(_laws(*runs, "--vars", "torque_kNm"), "torque_kNm", "325 in every run")
 
 
 def test_a_component_given_twice_is_one_law(runs: list[Path], tmp_path: Path) -> None:
@@ -92,13 +94,13 @@ def test_a_component_given_twice_is_one_law(runs: list[Path], tmp_path: Path) ->
 
 def test_an_absurd_load_is_refused_without_warnings(runs: list[Path], tmp_path: Path) -> None:
     bad = _variant(runs, tmp_path, 2, lambda f: f.attrs.__setitem__("non_torque_load_kN", 1e300))
-    _refused(_laws(*bad), bad[2].name, "non_torque_load_kN", "1e+300", "units")
+    assert_refused(_laws(*bad), bad[2].name, "non_torque_load_kN", "1e+300", "units")
 
 
 def test_a_variable_missing_in_one_run_is_named(runs: list[Path], tmp_path: Path) -> None:
     bad = _variant(runs, tmp_path, 1, lambda f: f.attrs.__delitem__("non_torque_load_kN"))
-    _refused(_laws(*bad), "non_torque_load_kN: 4 of 5 runs")
-    _refused(_laws(*bad, "--vars", "non_torque_load_kN"), "missing in 1 of 5", bad[1].name)
+    assert_refused(_laws(*bad), "non_torque_load_kN: 4 of 5 runs")
+    assert_refused(_laws(*bad, "--vars", "non_torque_load_kN"), "missing in 1 of 5", bad[1].name)
 
 
 def test_a_run_with_an_all_zero_orbit_is_refused(runs: list[Path], tmp_path: Path) -> None:
@@ -107,7 +109,7 @@ def test_a_run_with_an_all_zero_orbit_is_refused(runs: list[Path], tmp_path: Pat
             f[f"sun/{c}"][...] = 0.0
 
     bad = _variant(runs, tmp_path, 3, zero)
-    _refused(_laws(*bad), bad[3].name, "/sun/y is 0 m at every sample")
+    assert_refused(_laws(*bad), bad[3].name, "/sun/y is 0 m at every sample")
 
 
 def test_three_runs_find_the_line(runs: list[Path], tmp_path: Path) -> None:
