@@ -14,6 +14,7 @@ import signal
 import sys
 import threading
 import traceback
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -57,6 +58,16 @@ REPORT_OPTION = click.option(
     "rewrite DIR/index.html, which links every report in DIR (default DIR: "
     "reports/<run name>).",
 )
+
+
+def json_option(help: str) -> Callable[[Any], Any]:
+    """The ``--json FILE`` option every command has (``help`` names its schema)."""
+    return click.option(
+        "--json",
+        "json_path",
+        type=click.Path(dir_okay=False, path_type=Path),
+        help=help,
+    )
 
 
 # Parameters that name files a command reads, and files it writes.

@@ -18,6 +18,7 @@ from orbitsr.cli.app import (
     Positive,
     _console,
     _write_report,
+    json_option,
     main,
 )
 from orbitsr.cli.tables import name_width, too_wide
@@ -51,12 +52,7 @@ from orbitsr.io import open_run, run_length, write_text_atomic
     show_default=True,
     help="Search backend for every run (`orbitsr engines` lists them).",
 )
-@click.option(
-    "--json",
-    "json_path",
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="Write every row (schema orbitsr.batch/1).",
-)
+@json_option("Write every row (schema orbitsr.batch/1).")
 @click.option(
     "--csv",
     "csv_path",

@@ -14,6 +14,7 @@ from orbitsr.cli.app import (
     _console,
     _percent,
     _write_report,
+    json_option,
     main,
 )
 from orbitsr.io import open_run
@@ -22,12 +23,7 @@ from orbitsr.io import open_run
 @main.command()
 @click.argument("baseline", type=click.Path(path_type=Path))
 @click.argument("runs", nargs=-1, required=True, type=click.Path(path_type=Path))
-@click.option(
-    "--json",
-    "json_path",
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="Also write the table (schema orbitsr.compare/1) to this file.",
-)
+@json_option("Also write the table (schema orbitsr.compare/1) to this file.")
 @click.option(
     "--csv",
     "csv_path",

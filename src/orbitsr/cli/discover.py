@@ -16,6 +16,7 @@ from orbitsr.cli.app import (
     Positive,
     _console,
     _write_report,
+    json_option,
     main,
 )
 from orbitsr.cli.tables import fit, name_width
@@ -31,12 +32,7 @@ from orbitsr.io import open_run, run_length
     show_default=True,
     help="Search backend; `orbitsr engines` lists them.",
 )
-@click.option(
-    "--json",
-    "json_path",
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="Also write the result (schema orbitsr.discover/1) to this file.",
-)
+@json_option("Also write the result (schema orbitsr.discover/1) to this file.")
 @click.option(
     "--max-terms",
     type=click.IntRange(min=1),

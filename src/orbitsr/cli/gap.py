@@ -15,6 +15,7 @@ from orbitsr.cli.app import (
     _console,
     _um,
     _write_report,
+    json_option,
     main,
 )
 from orbitsr.io import open_run
@@ -41,12 +42,7 @@ from orbitsr.io import open_run
     metavar="MEASURED SIMULATED",
     help="A further training pair, fitted together with the first (repeatable).",
 )
-@click.option(
-    "--json",
-    "json_path",
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="Also write the diagnosis (schema orbitsr.gap/2) to this file.",
-)
+@json_option("Also write the diagnosis (schema orbitsr.gap/2) to this file.")
 @click.option("--all", "show_all", is_flag=True, help="Show every line and cause, not the top.")
 @REPORT_OPTION
 def gap(

@@ -11,6 +11,7 @@ from rich.table import Table
 from orbitsr.cli.app import (
     _console,
     _write_json,
+    json_option,
     main,
 )
 from orbitsr.description import describe
@@ -19,12 +20,7 @@ from orbitsr.io import open_run
 
 @main.command()
 @click.argument("run", type=click.Path(path_type=Path))
-@click.option(
-    "--json",
-    "json_path",
-    type=click.Path(dir_okay=False, writable=True, path_type=Path),
-    help="Also write the summary as JSON (schema orbitsr.inspect/1) to this file.",
-)
+@json_option("Also write the summary as JSON (schema orbitsr.inspect/1) to this file.")
 def inspect(run: Path, json_path: Path | None) -> None:
     """Show what RUN holds: duration, channels, dropouts, speed and kinematics.
 

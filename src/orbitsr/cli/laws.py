@@ -11,7 +11,7 @@ from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from orbitsr.cli.app import REPORT_OPTION, Positive, _console, _write_report, main
+from orbitsr.cli.app import REPORT_OPTION, Positive, _console, _write_report, json_option, main
 from orbitsr.io import open_run
 
 
@@ -54,12 +54,7 @@ from orbitsr.io import open_run
     help="Law search: embedded enumerates every law up to --max-complexity; operon lets "
     "Operon's genetic programming propose the forms (refitted and judged the same way).",
 )
-@click.option(
-    "--json",
-    "json_path",
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="Also write the laws (schema orbitsr.laws/1) to this file.",
-)
+@json_option("Also write the laws (schema orbitsr.laws/1) to this file.")
 @click.option("--all", "show_all", is_flag=True, help="Print every component's Pareto front.")
 @REPORT_OPTION
 def laws(

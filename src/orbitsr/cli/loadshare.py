@@ -11,6 +11,7 @@ from orbitsr.cli.app import (
     REPORT_OPTION,
     _console,
     _write_report,
+    json_option,
     main,
 )
 from orbitsr.io import open_run
@@ -18,12 +19,7 @@ from orbitsr.io import open_run
 
 @main.command()
 @click.argument("run", type=click.Path(path_type=Path))
-@click.option(
-    "--json",
-    "json_path",
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="Also write the result (schema orbitsr.loadshare/1) to this file.",
-)
+@json_option("Also write the result (schema orbitsr.loadshare/1) to this file.")
 @REPORT_OPTION
 def loadshare(run: Path, json_path: Path | None, report_dir: str | None) -> None:
     """Planet load share Kγ of RUN from its planet-bearing gauges.
