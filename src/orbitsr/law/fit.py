@@ -171,7 +171,7 @@ def polish(
             best = sol.x
     cov = np.full((best.size, best.size), np.nan)
     with np.errstate(all="ignore"):  # a step into where the form is undefined reads 1e150
-        jac = _jacobian(resid, best)
+        jac = jacobian(resid, best)
         info = jac.T @ jac
         if np.isfinite(info).all():
             with contextlib.suppress(np.linalg.LinAlgError):  # cov stays NaN: SE n/a
@@ -182,7 +182,8 @@ def polish(
     return FittedForm(fitted.form, np.array(outer), theta, chi2), cov
 
 
-def _jacobian(resid: Callable[[np.ndarray], np.ndarray], p: np.ndarray) -> np.ndarray:
+def jacobian(resid: Callable[[np.ndarray], np.ndarray], p: np.ndarray) -> np.ndarray:
+    """Forward-difference Jacobian of ``resid`` at ``p`` (steps relative to each constant)."""
     f0 = resid(p)
     cols = []
     for j in range(p.size):

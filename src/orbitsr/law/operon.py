@@ -21,6 +21,7 @@ import sympy as sp
 from scipy.optimize import least_squares
 
 from orbitsr.exceptions import LawError
+from orbitsr.law.fit import jacobian
 from orbitsr.law.search import UNIT, Candidate, Front, _pareto
 
 __all__ = ["operon_amplitude"]
@@ -145,15 +146,12 @@ def _se(fn: Any, p: np.ndarray, x: np.ndarray, w: np.ndarray) -> np.ndarray:
     if p.size == 0:
         return p
     sw = np.sqrt(w)
-    cols = []
-    with np.errstate(all="ignore"):
-        f0 = np.broadcast_to(fn(*x.T, *p), (x.shape[0],))
-        for j in range(p.size):
-            h = 1e-6 * max(abs(p[j]), 1e-3)
-            q = p.copy()
-            q[j] += h
-            cols.append(sw * (np.broadcast_to(fn(*x.T, *q), (x.shape[0],)) - f0) / h)
-    jac = np.stack(cols, axis=1)
+
+    def weighted(q: np.ndarray) -> np.ndarray:
+        with np.errstate(all="ignore"):
+            return sw * np.broadcast_to(fn(*x.T, *q), (x.shape[0],))
+
+    jac = jacobian(weighted, p)
     if not np.isfinite(jac).all():
         return np.full(p.size, math.nan)
     return np.sqrt(np.clip(np.diag(np.linalg.pinv(jac.T @ jac)), 0, None))

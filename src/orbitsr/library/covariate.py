@@ -90,12 +90,3 @@ class CovariateLibrary(RegressorLibrary):
                 if t.fixed_hz is None and t.covariate is None
             ]
         return out
-
-    def means(self) -> dict[str, float]:
-        """x̄ of every load that varies (for slopes per unit)."""
-        out = {}
-        for name in self.covariates:
-            got = covariate_series(self.run, name)
-            if got is not None:
-                out[name] = got[1]
-        return out

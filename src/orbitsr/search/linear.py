@@ -22,7 +22,7 @@ from scipy.linalg.blas import zgemm, zgemv
 
 from orbitsr.library.base import Term
 
-__all__ = ["Data", "Gram", "design", "drift_basis", "fit", "hac_covariance"]
+__all__ = ["Data", "Gram", "design", "drift_basis", "fit", "hac_covariance", "sandwich"]
 
 CHUNK = 1 << 16
 
@@ -330,11 +330,22 @@ def hac_covariance(data: Data, model: Fit, blocks: int = 32) -> tuple[np.ndarray
         r = data.w[sl] - phi @ full
         s[b] = hproj(phi, r)
         g += herm(phi)
+    cov, pseudo = sandwich(g, s)
+    return cov[:p, :p], pseudo[:p, :p]
+
+
+def sandwich(g: np.ndarray, scores: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Batch-means covariance G⁻¹ (Σ s_b s_bᴴ) G⁻¹ of least-squares coefficients.
+
+    ``scores`` (blocks, p) are each block's Φ_bᴴ r_b; returns E[δc δcᴴ] and
+    E[δc δcᵀ] with the blocks/(blocks − 1) small-sample factor.
+    """
+    blocks = scores.shape[0]
     ginv = np.linalg.inv(g)
     scale = blocks / (blocks - 1)
-    cov = scale * ginv @ (s.T @ s.conj()) @ ginv.conj().T
-    pseudo = scale * ginv @ (s.T @ s) @ ginv.T
-    return cov[:p, :p], pseudo[:p, :p]
+    cov = scale * ginv @ (scores.T @ scores.conj()) @ ginv.conj().T
+    pseudo = scale * ginv @ (scores.T @ scores) @ ginv.T
+    return cov, pseudo
 
 
 def residual(data: Data, model: Fit) -> np.ndarray:

@@ -38,6 +38,7 @@ from orbitsr.verify.constrained import (
     hac_var,
     identity,
     wald_extras,
+    wrap,
 )
 from orbitsr.verify.metrics import TermStats
 
@@ -101,7 +102,7 @@ def paper_parameters(
             params[amp], params[phase] = abs(fwd) / scale, float(np.angle(fwd))
         else:
             params[amp] = abs(bwd) / scale
-            params[phase] = _wrap(math.pi / 2 - float(np.angle(bwd)))
+            params[phase] = wrap(math.pi / 2 - float(np.angle(bwd)))
         if stats is not None:
             s = stats[k]
             ses[amp] = s.forward_se / scale
@@ -116,12 +117,8 @@ def paper_parameters(
         else:
             size, theta = abs(bwd), math.pi / 2 - float(np.angle(bwd))
         params["epsilon_P"] = size / math.cos(alpha)
-        params["beta_P"] = _wrap(-theta - alpha)
+        params["beta_P"] = wrap(-theta - alpha)
     return params, ses, whirl
-
-
-def _wrap(x: float) -> float:
-    return float((x + math.pi) % (2 * math.pi) - math.pi)
 
 
 def _lists(components: list[str]) -> tuple[list[str], list[str], list[str]]:

@@ -20,7 +20,6 @@ the term, when the discovered model's paper terms are not the paper's.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,9 +30,9 @@ from scipy import stats as st
 from orbitsr.kinematics import Kinematics
 from orbitsr.library.base import Term
 from orbitsr.library.kinematic import make_term
-from orbitsr.search.linear import Data, Fit, design, hac_covariance, herm, hproj
+from orbitsr.search.linear import Data, Fit, design, hac_covariance, herm, hproj, sandwich
 
-__all__ = ["IDENTITY_Z", "Identity", "PaperFit", "fit_paper", "identity", "wald_extras"]
+__all__ = ["IDENTITY_Z", "Identity", "PaperFit", "fit_paper", "identity", "wald_extras", "wrap"]
 
 BLOCKS = 32
 IDENTITY_Z = 3.0  # coefficients agree within this many standard errors of their difference
@@ -90,7 +89,8 @@ class PaperFit:
         }
 
 
-def _wrap(x: float) -> float:
+def wrap(x: float) -> float:
+    """An angle in [−π, π)."""
     return float((x + math.pi) % (2 * math.pi) - math.pi)
 
 
@@ -111,12 +111,11 @@ def _block_fit(phi_of: Any, data: Data, blocks: int) -> tuple[np.ndarray, float,
         gs.append(herm(phi))
         hs.append(hproj(phi, data.w[sl]))
         ww += float(np.vdot(data.w[sl], data.w[sl]).real)
-    g, h = sum(gs), sum(hs)
+    g, h = np.sum(gs, axis=0), np.sum(hs, axis=0)
     coef = np.linalg.solve(g, h)
     rss = max(ww - float(np.vdot(h, coef).real), 0.0)
     s = np.array([hb - gb @ coef for gb, hb in zip(gs, hs, strict=True)])
-    ginv = np.linalg.inv(g)
-    cov = blocks / (blocks - 1) * ginv @ (s.T @ s.conj()) @ ginv.conj().T
+    cov, _ = sandwich(g, s)
     return coef, rss, np.real(np.diag(cov)) / 2
 
 
@@ -159,7 +158,7 @@ def fit_paper(
         if equations == "1-2":
             # Eq. 1-2 angles: carrier a + β_C + α; planet 1 (φ_1 = 0) a − β_P − α
             theta = theta - alpha if comp == "carrier_1p" else -theta - alpha
-        params[phase] = _wrap(theta)
+        params[phase] = wrap(theta)
         ses[phase] = math.sqrt(v) / abs(c) if abs(c) > 0 else math.inf
     return PaperFit(
         equations=equations,
@@ -180,7 +179,6 @@ class Identity:
     tolerance_z: float
     worst: str | None  # the term (and whirl) furthest off
     worst_z: float
-    residual: sp.Expr  # discovered − (Eqs. 4–5 + neglected), z channel, in m
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -249,7 +247,7 @@ def identity(
         z = abs(d) / s if s > 0 else (math.inf if abs(d) > 1e-15 else 0.0)
         if z > worst_z:
             worst, worst_z = key, z
-    return Identity(worst_z <= z_tol, z_tol, worst, worst_z, sp.expand(z_d - z_p))
+    return Identity(worst_z <= z_tol, z_tol, worst, worst_z)
 
 
 def _phasor_difference(
@@ -321,7 +319,3 @@ def hac_var(
     """Per-axis HAC variance of every coefficient of ``model`` (from ``hac`` if given)."""
     cov, _ = hac_covariance(data, model, BLOCKS) if hac is None else hac
     return np.real(np.diag(cov)) / 2
-
-
-def terms_of(equations: str) -> Sequence[str]:
-    return [s[0] for s in EQUATIONS[equations]]
