@@ -71,3 +71,50 @@ def test_a_steady_torque_adds_no_slope_terms() -> None:
     doc = discover(ramp_run(np.full(30000, 325.0))).to_dict()
     assert not any("covariate" in r for r in doc["terms"])
     assert {r["component"] for r in doc["terms"]} >= {"carrier_1p", "main_shaft_2p"}
+
+
+@pytest.mark.parametrize(
+    ("history", "law", "slope_m"),
+    [
+        # torque stepping 250/400 kN·m every 100 s, amplitude linear in it: 0.3 × 18 µm
+        (
+            lambda n: np.where((np.arange(n) // 10000) % 2 == 0, 250.0, 400.0),
+            lambda rel: 1 + 0.3 * rel,
+            0.3 * 18e-6,
+        ),
+        # a ramp with the amplitude quadratic in torque, 18 µm·(T/T̄)²: the slope term is
+        # its tangent at the mean, 2 × 18 µm per relative change, and the curvature left
+        # (0.1 µm at the ends) is below the noise
+        (lambda n: np.linspace(250.0, 400.0, n), lambda rel: (1 + rel) ** 2, 2 * 18e-6),
+    ],
+    ids=["steps", "quadratic"],
+)
+def test_other_load_histories_and_laws_are_one_slope_term(history, law, slope_m) -> None:
+    n = 60000
+    torque = history(n)
+    rel = (torque - torque.mean()) / torque.mean()
+    rng = np.random.default_rng(1)
+    t = np.arange(n) / 100.0
+    theta = WC * t
+    w = (
+        45e-6 * np.exp(-1j * (theta - 0.3))
+        + 18e-6 * law(rel) * np.exp(1j * (2 * theta - 1.5))
+        + SIGMA * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
+    )
+    run = Run(
+        GRC,
+        100.0,
+        {
+            "/sun/z": w.real,
+            "/sun/y": w.imag,
+            "/speed/main_shaft": np.full(n, WC),
+            "/loads/torque": torque * 1e3,
+        },
+        name="history",
+    )
+    doc = discover(run).to_dict()
+    rows = {r["component"]: r for r in doc["terms"]}
+    assert "unexplained" not in rows, sorted(rows)
+    # Cramér–Rao SE of the slope: σ/√N / std(x̃) ≤ 0.07 µm here; 5 SE
+    assert rows["main_shaft_2p_x_torque"]["amplitude_m"] == pytest.approx(slope_m, abs=0.35e-6)
+    assert doc["noise_m"] == pytest.approx(SIGMA, rel=0.03)  # nothing left but the noise
