@@ -9,6 +9,10 @@ Prints, for 10 minutes and 1 hour of ``grc-rated`` at 100 Hz:
   would do) on the same samples;
 - the same against one chunked least-squares pass of the library (reading
   included: the floor a search over this library pays once);
+- each ratio as the median over repeats of the ratio measured within one
+  repeat, with its range (the machine is shared: the range is the noise);
+- discover's peak traced memory for 1 h (its column cache included) against
+  the run's own arrays and against the chunked pass's peak;
 - the 1 h / 10 min cost ratio (6 = linear in duration);
 - the amplitude error of every truth line over its Cramér–Rao bound σ/√N,
   averaged over lines and seeds (target: under 2).
@@ -22,6 +26,7 @@ import math
 import statistics
 import tempfile
 import time
+import tracemalloc
 from pathlib import Path
 
 import numpy as np
@@ -58,6 +63,28 @@ def chunked_baseline(path: Path) -> tuple[float, int]:
     data = Data(w=run.sun_z + 1j * run.sun_y, theta_c=kin.carrier_angle, t=run.time)
     Gram(data, terms).fit(range(len(terms)))
     return time.perf_counter() - t0, 1 + 2 * len(terms)
+
+
+def spread(times: list[float], baseline: list[float]) -> str:
+    """Median and range of the per-repeat ratios."""
+    r = [a / b for a, b in zip(times, baseline, strict=True)]
+    return f"{statistics.median(r):.2f} ({min(r):.2f}-{max(r):.2f})"
+
+
+def peak_memory(path: Path) -> dict[str, int]:
+    """Peak traced bytes of open_run + discover, of the chunked pass, and the run's arrays."""
+    out = {}
+    for name, job in (("discover", lambda: discover(open_run(path))), ("chunked", None)):
+        tracemalloc.start()
+        if job is None:
+            chunked_baseline(path)
+        else:
+            job()
+        out[name] = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+    run = open_run(path)
+    out["run"] = sum(np.asarray(a).nbytes for a in run.data.values()) + run.time.nbytes
+    return out
 
 
 def error_ratios(result, truth, sigma: float) -> list[float]:
@@ -103,32 +130,40 @@ def main() -> None:
                     base.append(lstsq_baseline(sim.run))
                     seconds_pass, columns = chunked_baseline(path)
                 chunked.append(seconds_pass)
-            rows.append(
-                (
-                    label,
-                    statistics.median(times),
-                    statistics.median(base),
-                    statistics.median(chunked),
-                )
-            )
+            rows.append((label, times, base, chunked))
             if seconds == 600.0:
                 for seed in range(args.seeds):
                     s = simulate(case, seconds=seconds, seed=seed)
                     ratios += error_ratios(discover(s.run), s.truth, sigma)
+            else:
+                memory = peak_memory(path)
     print(
-        f"{'run':>7} {'discover+I/O s':>15} {'lstsq s':>8} {'ratio':>6} "
-        f"{'chunked pass s':>15} {'ratio':>6}"
+        f"{'run':>7} {'discover+I/O s':>15} {'lstsq s':>8} {'ratio (range)':>18} "
+        f"{'chunked s':>10} {'ratio (range)':>18}"
     )
     for label, t, b, c in rows:
-        print(f"{label:>7} {t:15.3f} {b:8.3f} {t / b:6.2f} {c:15.3f} {t / c:6.2f}")
+        print(
+            f"{label:>7} {statistics.median(t):15.3f} {statistics.median(b):8.3f} "
+            f"{spread(t, b):>18} {statistics.median(c):10.3f} {spread(t, c):>18}"
+        )
     print(
         f"lstsq: numpy.linalg.lstsq of the whole {columns}-column library on the samples "
-        "(what a MATLAB script does); chunked pass: reading plus the normal equations of "
-        "the same library built chunk by chunk and one solve. Issue 16 target: 1 h at most "
-        "2x a least-squares pass."
+        "(what a MATLAB script does); chunked: reading plus the normal equations of "
+        "the same library built chunk by chunk and one solve. Ratios: median over "
+        f"{args.repeats} repeats of each repeat's own ratio, (min-max)."
     )
-    print(f"1 h / 10 min cost: {rows[1][1] / rows[0][1]:.2f} (6.00 = linear)")
-    print(f"10 min under 2 s: {'met' if rows[0][1] < 2 else 'MISSED'}")
+    one_hour = rows[1]
+    met = statistics.median(r / c for r, c in zip(one_hour[1], one_hour[3], strict=True)) <= 2
+    print(f"issue 16 target, 1 h at most 2x the chunked pass: {'met' if met else 'MISSED'}")
+    mb = {k: v / 2**20 for k, v in memory.items()}
+    print(
+        f"1 h peak traced memory: discover {mb['discover']:.0f} MB, chunked pass "
+        f"{mb['chunked']:.0f} MB, the run's arrays {mb['run']:.0f} MB "
+        f"(discover / run {memory['discover'] / memory['run']:.2f})"
+    )
+    medians = [statistics.median(r[1]) for r in rows]
+    print(f"1 h / 10 min cost: {medians[1] / medians[0]:.2f} (6.00 = linear)")
+    print(f"10 min under 2 s: {'met' if medians[0] < 2 else 'MISSED'}")
     finite = [r for r in ratios if math.isfinite(r)]
     print(
         f"amplitude error / Cramér-Rao bound over {len(ratios)} amplitudes "

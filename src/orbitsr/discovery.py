@@ -28,7 +28,7 @@ from orbitsr.library.modulation import as_sideband, modulation, term_labels
 from orbitsr.pareto import ParetoFront, expression
 from orbitsr.run import Run
 from orbitsr.search import get_engine
-from orbitsr.search.base import SearchBackend, SearchProblem
+from orbitsr.search.base import SearchBackend, SearchOutcome, SearchProblem
 from orbitsr.search.linear import Data, Fit, Gram
 from orbitsr.threads import one_blas_thread
 from orbitsr.verify.analytic import AnalyticCheck, check_analytic
@@ -285,7 +285,17 @@ def _without_drift(data: Data, model: Fit) -> tuple[Data, Fit]:
     if not model.drift.size:
         return data, model
     w = data.w - model.drift_at(data.t)
-    return Data(w=w, theta_c=data.theta_c, t=data.t), replace(model, drift=np.zeros(0, complex))
+    return data.with_w(w), replace(model, drift=np.zeros(0, complex))
+
+
+def _selected_gram(outcome: SearchOutcome, data: Data, selected: Fit) -> Gram:
+    """The Gram matrix of the selected terms on the detrended data.
+
+    From the search's own when it has one (by algebra, no pass), else one pass.
+    """
+    if outcome.gram is None or outcome.gram.drift_order < outcome.selected.drift.size:
+        return Gram(data, selected.terms)
+    return outcome.gram.detrended(outcome.selected.drift).restrict(selected.terms)
 
 
 def _candidates(
@@ -412,7 +422,7 @@ def discover(
     tss = total_sum_of_squares(data)
     front = ParetoFront(outcome.models, kin, tss)
     stats = term_stats(selected, outcome.noise_var)
-    gram = Gram(data, selected.terms)  # one pass: ablation and build-up refit from it
+    gram = _selected_gram(outcome, data, selected)  # ablation and build-up refit from it
     drops = ablation(data, selected, gram)
     order = sorted(range(len(selected.terms)), key=lambda k: -drops[k])
     analytic = check_analytic(selected, kin, data, front, stats)

@@ -17,7 +17,7 @@ import sympy as sp
 
 from orbitsr.kinematics import Kinematics
 from orbitsr.library.base import Term
-from orbitsr.search.linear import Data, Fit
+from orbitsr.search.linear import Data, Fit, Gram
 
 __all__ = ["Availability", "Candidate", "SearchBackend", "SearchOutcome", "SearchProblem"]
 
@@ -67,12 +67,17 @@ class SearchOutcome:
         Estimated E|n|² of the residual per sample (complex), m².
     notes : list of str
         What the backend wants the user to know (dropped candidates, ...).
+    gram : Gram, optional
+        The Gram matrix ``selected`` was fitted from (over its terms or more,
+        with its drift columns), if the backend built one: the steps after the
+        search reuse it instead of passing over the data again.
     """
 
     models: list[Fit | Candidate]
     selected: Fit
     noise_var: float
     notes: list[str] = field(default_factory=list)
+    gram: Gram | None = None
 
 
 @dataclass(frozen=True)

@@ -38,12 +38,14 @@ import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
+from scipy import fft as sfft
 from scipy import optimize, stats
 
 from orbitsr.library.base import Term
 from orbitsr.library.custom import fixed_frequency_term
+from orbitsr.search.augmented import Augmented
 from orbitsr.search.base import Candidate, SearchBackend, SearchOutcome, SearchProblem
-from orbitsr.search.linear import Augmented, Data, Fit, Gram, residual
+from orbitsr.search.linear import Data, Fit, Gram, residual
 from orbitsr.search.noise import NoiseSpectrum
 
 Threshold = Callable[[Term], float]  # a term's ΔRSS test
@@ -178,7 +180,7 @@ class EmbeddedSearch(SearchBackend):
 
     def _unexplained(
         self,
-        data: Data,
+        gram: Gram,
         problem: SearchProblem,
         terms: list[Term],
         drift: int,
@@ -188,6 +190,7 @@ class EmbeddedSearch(SearchBackend):
     ) -> tuple[list[Term], list[Term]]:
         """Kinematic terms (some added from the residual) and unexplained lines."""
         kin = problem.kin
+        data = gram.data
         fs = kin.sample_rate_hz
         fc = abs(kin.carrier_hz)
         duration = data.span[1] - data.span[0] + 1.0 / fs
@@ -199,7 +202,7 @@ class EmbeddedSearch(SearchBackend):
         def seen(term: Term) -> float:  # where the samples show it: an alias above Nyquist
             return term.frequency_hz(kin)
 
-        aug = Augmented(data, terms, drift)
+        aug = Augmented(gram.restrict(terms, drift))
         base = aug.base_fit()
         orbit = data.w - base.coef[0] - base.drift_at(data.t)
         orbit_rms = math.sqrt(float(np.mean(np.abs(orbit) ** 2)))
@@ -262,11 +265,11 @@ class EmbeddedSearch(SearchBackend):
                 notes.append(f"{cand.component} added from the residual spectrum")
                 terms = [*terms, cand]
                 tried.append(f)
-        return terms, self._polish(data, terms, extra, drift, cell_hz, fc)
+        return terms, self._polish(gram, terms, extra, drift, cell_hz, fc)
 
     def _polish(
         self,
-        data: Data,
+        gram: Gram,
         terms: list[Term],
         extra: list[Term],
         drift: int,
@@ -278,7 +281,7 @@ class EmbeddedSearch(SearchBackend):
             return extra
         out = list(extra)
         for i, term in enumerate(extra):
-            aug = Augmented(data, [*terms, *out[:i], *out[i + 1 :]], drift)
+            aug = Augmented(gram.restrict([*terms, *out[:i], *out[i + 1 :]], drift))
             unit = 1.0 if term.fixed_hz is not None else fc
             make = fixed_frequency_term if term.fixed_hz is not None else _order_term
             x0 = term.fixed_hz if term.fixed_hz is not None else term.order
@@ -301,18 +304,18 @@ class EmbeddedSearch(SearchBackend):
         drift = self._drift_order(gram, chosen)
         notes: list[str] = []
         kin_terms, extra = self._unexplained(
-            data, problem, [terms[j] for j in chosen], drift, thr, spec, notes
+            gram, problem, [terms[j] for j in chosen], drift, thr, spec, notes
         )
         # the noise again, from the model with every line in it: the unexplained
         # lines no longer count as noise, so the tests and the SEs tighten
-        final = Gram(data, [*kin_terms, *extra], drift)
+        final = gram.restrict([*kin_terms, *extra], drift)
         every = list(range(len(final.terms)))
         spec = NoiseSpectrum(data, residual(data, final.fit(every)), fs, floor)
         thr = self._tester(spec, problem)
         more = [terms[j] for j in self._select(gram, path, rss, thr)]
         more = [t for t in more if t not in kin_terms]
         if more:
-            final = Gram(data, [*kin_terms, *more, *extra], drift)
+            final = gram.restrict([*kin_terms, *more, *extra], drift)
             every = list(range(len(final.terms)))
         keep = _backward(final, every, thr)
         keep = self._not_too_large(data, final, keep, notes)
@@ -338,7 +341,9 @@ class EmbeddedSearch(SearchBackend):
             len(unexplained),
             drift,
         )
-        return SearchOutcome(models=models, selected=model, noise_var=noise_var, notes=notes)
+        return SearchOutcome(
+            models=models, selected=model, noise_var=noise_var, notes=notes, gram=final
+        )
 
     @staticmethod
     def _not_too_large(data: Data, gram: Gram, keep: list[int], notes: list[str]) -> list[int]:
@@ -396,8 +401,8 @@ def _folded_peak(
     skipped.
     """
     length = series.size
-    nfft = 1 << math.ceil(math.log2(4 * length))
-    spec = np.abs(np.fft.fft(series * np.hanning(length), nfft))
+    nfft = sfft.next_fast_len(4 * length)  # 4x zero padding: a peak within 1/8 cell
+    spec = np.abs(sfft.fft(series * np.hanning(length), nfft))
     spec /= np.sqrt(np.maximum(noise(np.fft.fftfreq(nfft, step)), 1e-300))
     half_n = nfft // 2
     folded = np.maximum(spec[: half_n + 1], spec[(nfft - np.arange(half_n + 1)) % nfft])

@@ -1,9 +1,11 @@
-"""Least squares on whirl terms: the design matrix, its Gram matrix, model fits.
+"""Least squares on whirl terms: the Gram matrix, model fits, their covariance.
 
-Columns are ``[1, e^{+iφ_1}, e^{-iφ_1}, e^{+iφ_2}, ...]`` for terms with angles
-φ_k(t); the data are w = z + i·y at the valid samples. The Gram matrix is built
-in chunks, so memory stays bounded on long runs, and any subset of terms is
-then fitted without touching the data again.
+The Gram matrix is built in chunks over a :class:`~orbitsr.search.data.Data`'s
+design (its columns cached with the data), so memory stays bounded on long
+runs, and any subset of terms is then fitted without touching the data again.
+A Gram matrix is also narrowed to other terms (:meth:`Gram.restrict`) and
+detrended (:meth:`Gram.detrended`) by algebra, so the steps after a search
+reuse the search's one pass instead of making their own.
 
 A fit may also carry a slow baseline: Legendre polynomials P₁…P_L of time
 scaled to [−1, 1] over the run, one complex coefficient each, kept after the
@@ -17,44 +19,23 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.polynomial import legendre
 from scipy.linalg.blas import zgemm, zgemv
 
 from orbitsr.library.base import Term
+from orbitsr.search.data import ColumnCache, Data, design, drift_basis
 
-__all__ = ["Data", "Gram", "design", "drift_basis", "fit", "hac_covariance", "sandwich"]
+__all__ = [
+    "ColumnCache",
+    "Data",
+    "Gram",
+    "design",
+    "drift_basis",
+    "fit",
+    "hac_covariance",
+    "sandwich",
+]
 
 CHUNK = 1 << 16
-
-
-@dataclass(frozen=True)
-class Data:
-    """The samples a search fits: complex displacement, carrier angle, time."""
-
-    w: np.ndarray
-    theta_c: np.ndarray
-    t: np.ndarray
-
-    @property
-    def n(self) -> int:
-        return int(self.w.size)
-
-    @property
-    def span(self) -> tuple[float, float]:
-        """First and last sample time, s (the drift basis is scaled to them)."""
-        return float(self.t[0]), float(self.t[-1])
-
-
-def drift_basis(t: np.ndarray, order: int, span: tuple[float, float]) -> np.ndarray:
-    """Legendre polynomials P₁…P_order of ``t`` mapped from ``span`` to [−1, 1], (n, order).
-
-    P₀ is left out: the constant is the model's own offset column.
-    """
-    if order <= 0:
-        return np.zeros((t.size, 0))
-    t0, t1 = span
-    x = 2.0 * (t - t0) / max(t1 - t0, 1e-12) - 1.0
-    return legendre.legvander(x, order)[:, 1:]
 
 
 def _normalized_cond(g: np.ndarray) -> float:
@@ -63,22 +44,6 @@ def _normalized_cond(g: np.ndarray) -> float:
     if np.any(d <= 0):
         return float("inf")
     return float(np.linalg.cond(g / np.outer(d, d)))
-
-
-def design(terms: Sequence[Term], theta_c: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Design matrix (n, 1 + 2·len(terms)) for the given samples."""
-    # column-major: every column below is written whole, and contiguously
-    phi = np.empty((theta_c.size, 1 + 2 * len(terms)), complex, order="F")
-    phi[:, 0] = 1.0
-    for k, term in enumerate(terms):
-        e = np.exp(1j * term.phase(theta_c, t))
-        phi[:, 1 + 2 * k] = e
-        np.conjugate(e, out=phi[:, 2 + 2 * k])
-        m = term.modulation(t)
-        if m is not None:  # a line whose amplitude follows a load: e^{±iφ}·x̃(t)
-            phi[:, 1 + 2 * k] *= m
-            phi[:, 2 + 2 * k] *= m
-    return phi
 
 
 def herm(phi: np.ndarray) -> np.ndarray:
@@ -104,6 +69,15 @@ class Gram:
     """
 
     def __init__(self, data: Data, terms: Sequence[Term], drift_order: int = 0) -> None:
+        self._shape(data, terms, drift_order)
+        for start in range(0, data.n, CHUNK):
+            sl = slice(start, start + CHUNK)
+            phi = data.design(self.terms, sl, drift=self.drift_order)
+            self.g += herm(phi)
+            self.b += hproj(phi, data.w[sl])
+
+    def _shape(self, data: Data, terms: Sequence[Term], drift_order: int) -> None:
+        self.data = data
         self.terms = list(terms)
         self.n_term_cols = 1 + 2 * len(self.terms)
         self.drift_order = self.drift = max(int(drift_order), 0)
@@ -113,14 +87,65 @@ class Gram:
         self.b = np.zeros(m, complex)
         self.ww = float(np.vdot(data.w, data.w).real)
         self.n = data.n
-        for start in range(0, data.n, CHUNK):
-            sl = slice(start, start + CHUNK)
-            phi = design(self.terms, data.theta_c[sl], data.t[sl])
-            if self.drift_order:
-                d = drift_basis(data.t[sl], self.drift_order, self.span)
-                phi = np.hstack([phi, d])
-            self.g += herm(phi)
-            self.b += hproj(phi, data.w[sl])
+
+    def _gram_cols(self, terms: Sequence[Term], drift: int) -> list[int | None]:
+        """Where each column of a Gram over ``terms`` and ``drift`` is in this one."""
+        where = {ColumnCache.key(t): j for j, t in enumerate(self.terms)}
+        cols: list[int | None] = [0]
+        for term in terms:
+            j = where.get(ColumnCache.key(term))
+            cols += [None, None] if j is None else [1 + 2 * j, 2 + 2 * j]
+        return cols + [self.n_term_cols + lvl for lvl in range(drift)]
+
+    def restrict(self, terms: Sequence[Term], drift_order: int = 0) -> Gram:
+        """The Gram matrix of ``terms`` and ``drift_order`` drift columns on the same data.
+
+        Entries this one has are copied; the columns of terms it lacks (a line
+        found after it was built) cost one pass over the data, for their
+        products with every column only.
+        """
+        if drift_order > self.drift_order:
+            raise ValueError(f"drift order {drift_order} above this Gram's {self.drift_order}")
+        out = Gram.__new__(Gram)
+        out._shape(self.data, terms, drift_order)
+        cols = self._gram_cols(out.terms, drift_order)
+        have = [i for i, c in enumerate(cols) if c is not None]
+        old = [c for c in cols if c is not None]
+        out.g[np.ix_(have, have)] = self.g[np.ix_(old, old)]
+        out.b[have] = self.b[old]
+        new = [i for i, c in enumerate(cols) if c is None]
+        if new:
+            for start in range(0, self.n, CHUNK):
+                sl = slice(start, start + CHUNK)
+                phi = self.data.design(out.terms, sl, drift=drift_order)
+                fresh = np.asfortranarray(phi[:, new])
+                out.g[:, new] += np.asarray(zgemm(1.0, phi, fresh, trans_a=2))
+                out.b[new] += hproj(fresh, self.data.w[sl])
+            out.g[np.ix_(new, have)] = out.g[np.ix_(have, new)].conj().T
+        return out
+
+    def detrended(self, drift: np.ndarray) -> Gram:
+        """The Gram matrix, without drift columns, of the data less Σ d_l P_l (no pass).
+
+        By the normal equations, terms fitted to w − D·d are the terms fitted
+        beside the drift when d is the drift fitted with them.
+        """
+        p, k = self.n_term_cols, drift.size
+        if k > self.drift_order:
+            raise ValueError(f"drift of order {k} above this Gram's {self.drift_order}")
+        dc = slice(p, p + k)
+        out = copy.copy(self)
+        out.b = self.b[:p] - self.g[:p, dc] @ drift
+        out.ww = float(
+            self.ww
+            - 2.0 * np.vdot(drift, self.b[dc]).real
+            + np.vdot(drift, self.g[dc, dc] @ drift).real
+        )
+        out.g = self.g[:p, :p].copy()
+        out.drift_order = out.drift = 0
+        base = drift_basis(self.data.t, k, self.span) @ drift if k else 0.0
+        out.data = self.data.with_w(self.data.w - base)
+        return out
 
     def with_drift(self, order: int) -> Gram:
         """The same Gram matrix, its fits using only P₁…P_order of the drift basis."""
@@ -226,77 +251,6 @@ def fit(data: Data, terms: Sequence[Term], drift_order: int = 0) -> Fit:
     return Gram(data, terms, drift_order).fit(range(len(terms)))
 
 
-class Augmented:
-    """A base model plus one trial term, refitted cheaply for many trials.
-
-    The base columns (terms, drift) and their Gram matrix are computed once; a
-    trial costs one column pair and its inner products with the base (used to
-    refine the frequency of a line no library term explains), and an accepted
-    trial joins the base by :meth:`add` without recomputing the rest.
-    """
-
-    def __init__(self, data: Data, base: Sequence[Term], drift_order: int = 0) -> None:
-        self.data = data
-        self.base = list(base)
-        phi = design(self.base, data.theta_c, data.t)
-        self._drift_cols = list(range(phi.shape[1], phi.shape[1] + drift_order))
-        if drift_order:
-            phi = np.hstack([phi, drift_basis(data.t, drift_order, data.span)])
-        self._term_cols = [c for c in range(phi.shape[1]) if c not in self._drift_cols]
-        self.phi = phi
-        self.g = herm(phi)
-        self.b = hproj(phi, data.w)
-        self.ww = float(np.vdot(data.w, data.w).real)
-
-    def _trial_system(self, trial: Term) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        v = design([trial], self.data.theta_c, self.data.t)[:, 1:]
-        p = self.g.shape[0]
-        g = np.empty((p + 2, p + 2), complex)
-        g[:p, :p] = self.g
-        cross = self.phi.conj().T @ v
-        g[:p, p:] = cross
-        g[p:, :p] = cross.conj().T
-        g[p:, p:] = v.conj().T @ v
-        return v, g, np.concatenate([self.b, v.conj().T @ self.data.w])
-
-    def trial(self, trial: Term) -> tuple[float, np.ndarray, float]:
-        """(RSS, the trial's [F, B], Gram condition number) with ``trial`` added."""
-        _, g, b = self._trial_system(trial)
-        try:
-            coef = np.linalg.solve(g, b)
-        except np.linalg.LinAlgError:
-            return self.ww, np.zeros(2, complex), float("inf")
-        rss = max(self.ww - float(np.vdot(b, coef).real), 0.0)
-        return rss, coef[-2:], _normalized_cond(g)
-
-    def rss(self, trial: Term) -> float:
-        """Residual sum of squares of the base model with ``trial`` added."""
-        return self.trial(trial)[0]
-
-    def add(self, term: Term) -> None:
-        """Make ``term`` part of the base."""
-        v, self.g, self.b = self._trial_system(term)
-        p = self.phi.shape[1]
-        self.phi = np.hstack([self.phi, v])
-        self._term_cols += [p, p + 1]
-        self.base.append(term)
-
-    def base_fit(self) -> Fit:
-        """The base model alone (as a :class:`Fit`, columns in the usual order)."""
-        order = self._term_cols + self._drift_cols
-        g = self.g[np.ix_(order, order)]
-        b = self.b[order]
-        sol = np.linalg.solve(g, b)
-        rss = max(self.ww - float(np.vdot(b, sol).real), 0.0)
-        p = len(self._term_cols)
-        diag = np.real(np.diag(np.linalg.inv(g)))
-        return Fit(tuple(self.base), sol[:p], rss, self.data.n, diag[:p], sol[p:], self.data.span)
-
-    def residual(self) -> np.ndarray:
-        """w minus the base model, at the data's samples."""
-        return self.data.w - self.phi @ np.linalg.solve(self.g, self.b)
-
-
 def hac_covariance(data: Data, model: Fit, blocks: int = 32) -> tuple[np.ndarray, np.ndarray]:
     """Covariance of the coefficients that holds under coloured residuals.
 
@@ -324,9 +278,7 @@ def hac_covariance(data: Data, model: Fit, blocks: int = 32) -> tuple[np.ndarray
     g = np.zeros((q, q), complex)
     for b in range(blocks):
         sl = slice(edges[b], edges[b + 1])
-        phi = design(model.terms, data.theta_c[sl], data.t[sl])
-        if model.drift.size:
-            phi = np.hstack([phi, drift_basis(data.t[sl], model.drift.size, model.span)])
+        phi = data.design(model.terms, sl, drift=model.drift.size)
         r = data.w[sl] - phi @ full
         s[b] = hproj(phi, r)
         g += herm(phi)
@@ -353,6 +305,6 @@ def residual(data: Data, model: Fit) -> np.ndarray:
     out = data.w.copy()
     for start in range(0, data.n, CHUNK):
         sl = slice(start, start + CHUNK)
-        out[sl] -= design(model.terms, data.theta_c[sl], data.t[sl]) @ model.coef
+        out[sl] -= data.design(model.terms, sl) @ model.coef
         out[sl] -= model.drift_at(data.t[sl])
     return out

@@ -124,7 +124,7 @@ def _pairs(
 
 def _project(data: Data, gram: Gram, terms: Sequence[Term], w_pred: np.ndarray) -> list[int]:
     """Indices of the library terms the prediction projects onto."""
-    pred = Data(w=w_pred, theta_c=data.theta_c, t=data.t)
+    pred = data.with_w(w_pred)
     g = Gram(pred, terms)
     coef = g.fit(range(len(terms))).coef
     amps = np.maximum(np.abs(coef[1::2]), np.abs(coef[2::2]))

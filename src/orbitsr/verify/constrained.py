@@ -30,7 +30,7 @@ from scipy import stats as st
 from orbitsr.kinematics import Kinematics
 from orbitsr.library.base import Term
 from orbitsr.library.kinematic import make_term
-from orbitsr.search.linear import Data, Fit, design, hac_covariance, herm, hproj, sandwich
+from orbitsr.search.linear import Data, Fit, hac_covariance, herm, hproj, sandwich
 
 __all__ = ["IDENTITY_Z", "Identity", "PaperFit", "fit_paper", "identity", "wald_extras", "wrap"]
 
@@ -139,7 +139,7 @@ def fit_paper(
     cols = [0] + [1 + 2 * k + (hand[s[0]] == "backward") for k, s in enumerate(spec)]
 
     def phi_of(sl: slice) -> np.ndarray:
-        return design(terms, data.theta_c[sl], data.t[sl])[:, cols]
+        return data.design(terms, sl)[:, cols]
 
     coef, rss, var = _block_fit(phi_of, data, blocks)
     tss = float(np.sum(np.abs(data.w - data.w.mean()) ** 2))
