@@ -432,6 +432,32 @@ def test_drift_offset_and_dropouts_are_baseline_never_lines(rho):
         assert doc["noise_m"] == pytest.approx(SIGMA, rel=0.03)
 
 
+def test_the_fitted_drift_is_the_baseline_and_the_report_compares_without_it():
+    """The drift is kept (JSON, ``drift_at``), and the report's measured traces have it
+    taken out, as R² does: they differ from the model by the noise alone."""
+    from orbitsr.report.sections import ReportInputs
+
+    rng = np.random.default_rng(7)
+    n = round(T_RUN * FS)
+    t = np.arange(n) / FS
+    w0 = 22.1 * RPM
+    w, _ = kinematic_orbit(w0 * t)
+    base = (120e-6 - 40e-6j) + 25e-6 * (1 - np.exp(-t / 90)) + 10e-6j * t / T_RUN
+    run = numpy_run(w + base + ar1(rng, n, SIGMA, 0.0), w0)
+    result = discover(run)
+    doc = result.to_dict()["drift"]
+    assert doc["order"] >= 1 and len(doc["z_m"]) == doc["order"]
+    # offset + drift against the truth: a low-order Legendre series of e^{-t/90} is the
+    # limit here (the offset's own SE is σ/√N = 0.012 µm); 0.3 µm RMS is 40x under the
+    # 12 µm the baseline moves
+    err = result.selected.offset + result.drift_at(run.time) - base
+    assert math.sqrt(float(np.mean(np.abs(err) ** 2))) < 0.3e-6
+    inp = ReportInputs(run, result)
+    gap = inp.measured() - inp.model()
+    assert float(np.std(gap.real)) == pytest.approx(SIGMA, rel=0.03)
+    assert float(np.std(gap.imag)) == pytest.approx(SIGMA, rel=0.03)
+
+
 def test_a_decaying_line_never_becomes_cancelling_lines():
     """The issue's case: e^{-t/15} at 3.1 Hz became four lines 0.0002 Hz apart of 2.47 m."""
     rng = np.random.default_rng(8)

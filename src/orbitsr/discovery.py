@@ -77,6 +77,10 @@ class Discovery:
     noise_var : float
         Residual E|n|² per sample, m² (σ per channel = sqrt(noise_var / 2)).
     notes : list of str
+    drift : Fit
+        The slow baseline fitted beside the lines (Legendre coefficients in
+        ``drift.drift``; none: an empty array), left out of ``selected`` and of
+        every R²; :meth:`drift_at` evaluates it.
     """
 
     run_name: str
@@ -94,6 +98,11 @@ class Discovery:
     noise_var: float
     n_samples_used: int
     notes: list[str] = field(default_factory=list)
+    drift: Fit | None = None
+
+    def drift_at(self, t: np.ndarray) -> np.ndarray:
+        """The fitted slow drift (z + i·y, m) at run times ``t``; zeros without one."""
+        return np.zeros(t.size, complex) if self.drift is None else self.drift.drift_at(t)
 
     @property
     def equations_(self) -> pd.DataFrame:
@@ -183,6 +192,7 @@ class Discovery:
             "r2_z": self.goodness.r2_z,
             "r2_y": self.goodness.r2_y,
             "noise_m": math.sqrt(self.noise_var / 2),
+            "drift": self._drift(),
             "equation": {"z": self.equation[0], "y": self.equation[1]},
             "terms": self._terms(),
             "buildup": [
@@ -226,6 +236,18 @@ class Discovery:
                 "members": a.members,
             },
             "notes": self.notes,
+        }
+
+    def _drift(self) -> dict[str, Any] | None:
+        if self.drift is None or not self.drift.drift.size:
+            return None
+        d = self.drift.drift
+        return {
+            "basis": "Legendre P_1..P_L of time mapped from span_s to [-1, 1]",
+            "order": int(d.size),
+            "span_s": list(self.drift.span),
+            "z_m": [float(c.real) for c in d],
+            "y_m": [float(c.imag) for c in d],
         }
 
     def to_json(self, path: str | Path | None = None) -> str:
@@ -419,6 +441,7 @@ def discover(
     outcome = backend.search(problem)
     notes.extend(outcome.notes)
     data, selected = _without_drift(data, outcome.selected)
+    drift = outcome.selected if outcome.selected.drift.size else None
     tss = total_sum_of_squares(data)
     front = ParetoFront(outcome.models, kin, tss)
     stats = term_stats(selected, outcome.noise_var)
@@ -442,4 +465,5 @@ def discover(
         noise_var=outcome.noise_var,
         n_samples_used=data.n,
         notes=notes,
+        drift=drift,
     )

@@ -75,6 +75,12 @@ class ReportInputs:
     def model(self) -> np.ndarray:
         return sum((p for _, p in self.model_terms()), np.zeros(self.run.n_samples, complex))
 
+    def measured(self) -> np.ndarray:
+        """The measured w = z + i·y less the slow drift discovery fitted beside the lines,
+        so the traces compare what the model and its R² describe."""
+        w = self.run.sun_z + 1j * self.run.sun_y
+        return w if self.discovery is None else w - self.discovery.drift_at(self.run.time)
+
 
 @dataclass(frozen=True)
 class Section:
@@ -185,16 +191,18 @@ def _spectra(inp: ReportInputs) -> dict[str, Any] | None:
 def _orbit(inp: ReportInputs) -> dict[str, Any] | None:
     if inp.discovery is None:
         return None
-    w = inp.model()
+    w, m = inp.model(), inp.measured()
     t, run = inp.run.time, inp.run
     g = inp.discovery.goodness
     revs = min(run.duration_s, 3.0 / max(abs(inp.kin.carrier_hz), 1e-9))
+    drift = inp.discovery.drift
     return {
-        "orbit": figures.orbit_plane(t, run.sun_y, run.sun_z, w.imag, w.real, revs),
+        "drift_order": 0 if drift is None else int(drift.drift.size),
+        "orbit": figures.orbit_plane(t, m.imag, m.real, w.imag, w.real, revs),
         "series": figures.time_series(
             t,
-            run.sun_y,
-            run.sun_z,
+            m.imag,
+            m.real,
             w.imag,
             w.real,
             min(SHOW_SECONDS, run.duration_s),
