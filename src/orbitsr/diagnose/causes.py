@@ -15,112 +15,35 @@ would. Four kinds (``docs/gap.md`` has the table):
 - ``spurious_in_simulation``: lines the model has and the measurement lacks
   (an under-damped model's even harmonics: ``insufficient_damping``).
 
-Every cause is linear in its parameters given the angle offset's (if any), so
-a combination is one weighted least-squares problem
-(:mod:`orbitsr.diagnose.search`). A cause builds, for each pair, one column
-per real parameter: the change of that pair's simulated phasors (K lines × 2
-whirls) and load-share quantities per unit of the parameter.
+The missing effects are defined here; the other three kinds are in
+:mod:`orbitsr.diagnose.nuisance`, and what a cause is (its columns, the
+training context) in :mod:`orbitsr.diagnose.cause`. Every cause is linear in
+its parameters given the angle offset's (if any), so a combination is one
+weighted least-squares problem (:mod:`orbitsr.diagnose.search`).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
 import numpy as np
 
+from orbitsr.diagnose.cause import (
+    BWD,
+    FWD,
+    KINDS,
+    Cause,
+    Column,
+    Context,
+    complex_columns,
+    is_line,
+    mask,
+    mesh,
+)
 from orbitsr.diagnose.decompose import Pair
+from orbitsr.diagnose.nuisance import angle_offset, gain_cause, spurious
 
 __all__ = ["KINDS", "Cause", "Column", "Context", "candidate_causes"]
-
-KINDS = ("angle_offset", "parameter_error", "missing_effect", "spurious_in_simulation")
-FWD, BWD = 0, 1
-
-
-@dataclass
-class Column:
-    """The change per unit of one real parameter, in one pair."""
-
-    orbit: np.ndarray  # complex (K, 2)
-    load: dict[str, complex] = field(default_factory=dict)
-
-
-@dataclass
-class Context:
-    """What the training pairs say, shared by every cause's columns.
-
-    ``measured_present`` / ``simulated_present``: (K, 2) booleans, True where
-    any training pair has the line clearly present; ``excess``: lines the
-    simulation has well above the measurement (no missing effect acts there);
-    ``spurious``: lines the simulation has and the measurement lacks;
-    ``torque_ref_kNm``: the first training pair's torque (torque-scaled causes);
-    ``load_keys``: load-share quantities every training pair holds.
-    """
-
-    measured_present: np.ndarray
-    simulated_present: np.ndarray
-    excess: np.ndarray
-    spurious: np.ndarray
-    torque_ref_kNm: float | None
-    load_keys: list[str]
-
-
-# A column builder gets the pair and the simulated phasors after any angle
-# offset (U), and returns the columns of its real parameters.
-Builder = Callable[[Pair, np.ndarray, Context], list[Column]]
-
-
-@dataclass
-class Cause:
-    """One hypothesis (a cause in one parameterisation).
-
-    ``scaling`` says how it carries over to another operating point
-    (``constant``, ``non_torque_load``, ``torque``, ``loads``: the runs'
-    measured moments, ``simulation``: in proportion to the model's lines).
-    """
-
-    effect: str
-    kind: str
-    variant: str
-    description: str
-    n_params: int
-    param_names: list[str]
-    components: list[str]
-    scaling: str
-    build: Builder
-    # nonlinear parameters (angle offset): names, bounds, and U(pair, x)
-    nonlinear: list[str] = field(default_factory=list)
-    transform: Callable[[Pair, np.ndarray], np.ndarray] | None = None
-    gain_column: bool = False
-    uses_simulation: bool = False  # its columns follow the (turned) simulated lines
-    free_phasor: bool = False  # a free shaft-fixed phasor per line (no fixed direction)
-
-    @property
-    def key(self) -> str:
-        return f"{self.effect}:{self.variant}"
-
-
-def _mask(pair: Pair, pick: Callable[[tuple[tuple[str, int], ...]], bool]) -> np.ndarray:
-    """(K,) booleans: lines whose term parts satisfy ``pick``."""
-    return np.array([pick(t.parts) for t in pair.terms])
-
-
-def _is(source: str, harmonics: tuple[int, ...]) -> Callable[[tuple], bool]:
-    return lambda parts: len(parts) == 1 and parts[0][0] == source and parts[0][1] in harmonics
-
-
-def _mesh(parts: tuple) -> bool:
-    return bool(parts) and parts[0] == ("mesh", 1)
-
-
-def _complex_columns(base: np.ndarray, load: dict[str, complex] | None = None) -> list[Column]:
-    """Two real parameters (real and imaginary part) of a complex coefficient."""
-    load = load or {}
-    return [
-        Column(base, dict(load)),
-        Column(1j * base, {k: 1j * v for k, v in load.items()}),
-    ]
 
 
 def _phasor_cause(
@@ -139,7 +62,7 @@ def _phasor_cause(
     """
 
     def make(pairs: list[Pair], ctx: Context) -> Cause | None:
-        lines = _mask(pairs[0], pick)
+        lines = mask(pairs[0], pick)
         cells = [
             (k, d)
             for k in np.flatnonzero(lines)
@@ -161,7 +84,7 @@ def _phasor_cause(
             for k, d in cells:
                 base = np.zeros_like(u)
                 base[k, d] = rot[k, d] * scale
-                cols += _complex_columns(base)
+                cols += complex_columns(base)
             return cols
 
         keys = sorted({pairs[0].keys[k] for k, _ in cells})
@@ -187,7 +110,7 @@ def _phasor_cause(
 
 
 def _one_p(pairs: list[Pair]) -> int | None:
-    hit = np.flatnonzero(_mask(pairs[0], _is("carrier", (1,))))
+    hit = np.flatnonzero(mask(pairs[0], is_line("carrier", (1,))))
     return int(hit[0]) if hit.size else None
 
 
@@ -262,11 +185,11 @@ def _per_load(pairs: list[Pair], ctx: Context, intercept: bool) -> Cause | None:
     def build(pair: Pair, u: np.ndarray, c: Context) -> list[Column]:
         base = np.zeros_like(u)
         base[k, BWD] = pair.rotation[k, BWD] * (_load_variable(pair, "non_torque_load") or 0.0)
-        cols = _complex_columns(base)
+        cols = complex_columns(base)
         if intercept:
             const = np.zeros_like(u)
             const[k, BWD] = pair.rotation[k, BWD]
-            cols += _complex_columns(const)
+            cols += complex_columns(const)
         return cols
 
     names = ["compliance_m_per_kN_re", "compliance_m_per_kN_im"]
@@ -336,7 +259,7 @@ def _moment_cause(
         def build(pair: Pair, u: np.ndarray, c: Context) -> list[Column]:
             mom = moments(pair)
             assert mom is not None  # checked in make()
-            return _complex_columns(np.where(keep, mom, 0.0))
+            return complex_columns(np.where(keep, mom, 0.0))
 
         comps = sorted({pairs[0].keys[k] for k in np.flatnonzero(keep.any(axis=1))})
         return Cause(
@@ -356,117 +279,6 @@ def _moment_cause(
 
 def _shaft_even(q: float) -> bool:
     return abs(q - round(q)) < 1e-9 and round(q) >= 2 and round(q) % 2 == 0
-
-
-def _gain_cause(
-    effect: str, pick: Callable[[tuple], bool], complex_gain: bool
-) -> Callable[[list[Pair], Context], Cause | None]:
-    """``parameter_error``: the model's own lines of an effect scaled (by 1 + ε)."""
-
-    def make(pairs: list[Pair], ctx: Context) -> Cause | None:
-        lines = _mask(pairs[0], pick)[:, None] & ctx.simulated_present & ~ctx.excess
-        if not lines.any():
-            return None
-
-        def build(pair: Pair, u: np.ndarray, c: Context) -> list[Column]:
-            base = np.where(lines, u, 0.0)
-            return _complex_columns(base) if complex_gain else [Column(base)]
-
-        comps = sorted({pairs[0].keys[k] for k in np.flatnonzero(lines.any(axis=1))})
-        return Cause(
-            effect,
-            "parameter_error",
-            "size and angle" if complex_gain else "size",
-            f"{effect} is in the model but mis-sized"
-            + (" and turned" if complex_gain else "")
-            + ": its lines scaled",
-            2 if complex_gain else 1,
-            ["gain_minus_1_re", "gain_minus_1_im"] if complex_gain else ["gain_minus_1"],
-            comps,
-            "simulation",
-            build,
-            uses_simulation=True,
-        )
-
-    return make
-
-
-def _spurious(pairs: list[Pair], ctx: Context) -> Cause | None:
-    """Lines the model has and the measurement lacks: attenuated."""
-    cells = ctx.spurious
-    if not cells.any():
-        return None
-    orders = [pairs[0].terms[k].order for k in np.flatnonzero(cells.any(axis=1))]
-    shaft = all(abs(q - round(q)) < 1e-9 and round(q) >= 3 for q in orders)
-    effect = "insufficient_damping" if shaft else "spurious_lines"
-
-    def build(pair: Pair, u: np.ndarray, c: Context) -> list[Column]:
-        return [Column(-np.where(cells, u, 0.0))]
-
-    comps = sorted({pairs[0].keys[k] for k in np.flatnonzero(cells.any(axis=1))})
-    return Cause(
-        effect,
-        "spurious_in_simulation",
-        "attenuate",
-        "the model shows lines the measurement lacks"
-        + (": its shaft harmonics are under-damped" if shaft else ""),
-        1,
-        ["attenuation"],
-        comps,
-        "simulation",
-        build,
-        uses_simulation=True,
-    )
-
-
-def _angle_offset(variant: str) -> Callable[[list[Pair], Context], Cause | None]:
-    """The model's shaft angle (or start time) offset, a common signal phase, a common gain."""
-    spec = {
-        "shaft angle": (["shaft_angle_rad"], False),
-        "shaft angle and gain": (["shaft_angle_rad"], True),
-        "signal phase and gain": (["signal_phase_rad"], True),
-        "shaft angle, signal phase and gain": (["shaft_angle_rad", "signal_phase_rad"], True),
-        "start time": (["start_time_s"], False),
-        "probe angle and gain": (["probe_angle_rad"], True),
-    }[variant]
-    names, gain = spec
-
-    def transform(pair: Pair, x: np.ndarray) -> np.ndarray:
-        d = np.array([1.0, -1.0])[None, :]
-        phase = np.zeros((len(pair.terms), 1))
-        turn = 0.0  # a probe pair mounted at another angle turns the whole orbit
-        for name, v in zip(names, x, strict=True):
-            if name == "shaft_angle_rad":
-                phase = phase + pair.orders[:, None] * v
-            elif name == "signal_phase_rad":
-                phase = phase + v
-            elif name == "probe_angle_rad":
-                turn = v
-            else:
-                phase = phase + 2 * math.pi * pair.frequency_hz[:, None] * v
-        return pair.simulated.phasor * np.exp(1j * d * phase) * np.exp(1j * turn)
-
-    def make(pairs: list[Pair], ctx: Context) -> Cause | None:
-        def build(pair: Pair, u: np.ndarray, c: Context) -> list[Column]:
-            return []
-
-        return Cause(
-            "angle_offset",
-            "angle_offset",
-            variant,
-            "the model's shaft angle or start time is offset"
-            + (", with a common gain" if gain else ""),
-            len(names) + int(gain),
-            [*names, *(["gain"] if gain else [])],
-            ["all"],
-            "simulation",
-            build,
-            nonlinear=list(names),
-            transform=transform,
-            gain_column=gain,
-        )
-
-    return make
 
 
 def _load_offset(effect: str, prefix: str, description: str) -> Callable[..., Cause | None]:
@@ -503,14 +315,14 @@ _MISSING_EFFECTS: list[Callable[[list[Pair], Context], Cause | None]] = [
     _phasor_cause(
         "carrier_runout",
         "carrier axis eccentric to the ring: a phasor fixed in the carrier frame (backward 1p)",
-        _is("carrier", (1,)),
+        is_line("carrier", (1,)),
         (BWD,),
         "carrier-fixed backward 1p",
     ),
     _phasor_cause(
         "carrier_runout",
         "carrier runout with a forward part (ring radial compliance)",
-        _is("carrier", (1,)),
+        is_line("carrier", (1,)),
         (FWD, BWD),
         "carrier-fixed 1p, both whirls",
     ),
@@ -549,21 +361,21 @@ _MISSING_EFFECTS: list[Callable[[list[Pair], Context], Cause | None]] = [
     _phasor_cause(
         "gear_coupling_misalignment",
         "gear coupling's residual moment: a shaft-fixed 2p",
-        _is("carrier", (2,)),
+        is_line("carrier", (2,)),
         (FWD,),
         "shaft-fixed forward 2p",
     ),
     _phasor_cause(
         "gear_coupling_misalignment",
         "gear coupling's residual moment: shaft-fixed 2p and even harmonics",
-        _is("carrier", (2, 4, 6)),
+        is_line("carrier", (2, 4, 6)),
         (FWD, BWD),
         "shaft-fixed 2p, 4p, 6p",
     ),
     _phasor_cause(
         "gear_coupling_misalignment",
         "gear coupling's residual moment, in proportion to torque",
-        _is("carrier", (2,)),
+        is_line("carrier", (2,)),
         (FWD,),
         "forward 2p in proportion to torque",
         scaling="torque",
@@ -571,21 +383,21 @@ _MISSING_EFFECTS: list[Callable[[list[Pair], Context], Cause | None]] = [
     _phasor_cause(
         "sun_spline_coupling",
         "the sun spline's reaction: a line at twice the sun speed",
-        _is("sun", (2,)),
+        is_line("sun", (2,)),
         (FWD,),
         "forward 2x sun",
     ),
     _phasor_cause(
         "sun_spline_coupling",
         "the sun spline's reaction, both whirls",
-        _is("sun", (2,)),
+        is_line("sun", (2,)),
         (FWD, BWD),
         "2x sun, both whirls",
     ),
     _phasor_cause(
         "sun_spline_coupling",
         "the sun spline's reaction in proportion to torque",
-        _is("sun", (2,)),
+        is_line("sun", (2,)),
         (FWD,),
         "forward 2x sun in proportion to torque",
         scaling="torque",
@@ -593,7 +405,7 @@ _MISSING_EFFECTS: list[Callable[[list[Pair], Context], Cause | None]] = [
     _phasor_cause(
         "planet_runout",
         "planet gear runout: lines at the planet spin, both whirls",
-        _is("planet_rel_carrier", (1,)),
+        is_line("planet_rel_carrier", (1,)),
         (FWD, BWD),
         "planet-fixed phasors",
     ),
@@ -607,7 +419,7 @@ _MISSING_EFFECTS: list[Callable[[list[Pair], Context], Cause | None]] = [
     _phasor_cause(
         "mesh_variation",
         "tooth-mesh variation: the mesh line and its sidebands",
-        _mesh,
+        mesh,
         (FWD, BWD),
         "mesh line and sidebands",
     ),
@@ -624,19 +436,19 @@ _MISSING_EFFECTS: list[Callable[[list[Pair], Context], Cause | None]] = [
 ]
 
 _NUISANCE: list[Callable[[list[Pair], Context], Cause | None]] = [
-    _angle_offset("shaft angle"),
-    _angle_offset("shaft angle and gain"),
-    _angle_offset("signal phase and gain"),
-    _angle_offset("shaft angle, signal phase and gain"),
-    _angle_offset("start time"),
-    _angle_offset("probe angle and gain"),
-    _gain_cause("carrier_runout", _is("carrier", (1,)), False),
-    _gain_cause("carrier_runout", _is("carrier", (1,)), True),
-    _gain_cause("gear_coupling_misalignment", _is("carrier", (2, 4, 6)), False),
-    _gain_cause("planet_runout", _is("planet_rel_carrier", (1,)), False),
-    _gain_cause("sun_spline_coupling", _is("sun", (2,)), False),
-    _gain_cause("mesh_variation", _mesh, False),
-    _spurious,
+    angle_offset("shaft angle"),
+    angle_offset("shaft angle and gain"),
+    angle_offset("signal phase and gain"),
+    angle_offset("shaft angle, signal phase and gain"),
+    angle_offset("start time"),
+    angle_offset("probe angle and gain"),
+    gain_cause("carrier_runout", is_line("carrier", (1,)), False),
+    gain_cause("carrier_runout", is_line("carrier", (1,)), True),
+    gain_cause("gear_coupling_misalignment", is_line("carrier", (2, 4, 6)), False),
+    gain_cause("planet_runout", is_line("planet_rel_carrier", (1,)), False),
+    gain_cause("sun_spline_coupling", is_line("sun", (2,)), False),
+    gain_cause("mesh_variation", mesh, False),
+    spurious,
 ]
 
 
