@@ -19,9 +19,10 @@ from click.testing import CliRunner
 
 from orbitsr import open_run
 from orbitsr.cli import main
-from orbitsr.convert import ConvertError, convert, suggest_map, unit_from_name
+from orbitsr.convert import ConvertError, convert
 from orbitsr.io.sources import SourceTable
 from orbitsr.sim import load_case, simulate
+from orbitsr.suggest import suggest_map, unit_from_name
 
 RPM = 2 * np.pi / 60
 GEARBOX = {

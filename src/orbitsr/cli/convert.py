@@ -56,8 +56,9 @@ def convert(
         orbitsr discover rig.h5
     """
     from orbitsr.convert import convert as run_convert
-    from orbitsr.convert import load_map, suggest_map
+    from orbitsr.convert import load_map
     from orbitsr.io import write_run
+    from orbitsr.suggest import suggest_map
 
     if suggest:
         click.echo(suggest_map(source), nl=False)
