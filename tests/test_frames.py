@@ -187,6 +187,33 @@ def test_housing_probes_see_each_line_one_order_up(housing):
     assert back["backward_carrier_frame_whirl"] == "backward"
 
 
+def test_housing_probes_with_a_paper_line_in_both_whirls_fit_eqs_4_5():
+    """Sun 2p forward and backward are two terms for housing probes (orders q+1 and q-1):
+    the Eqs. 4-5 check reads each whirl where it is, and Eqs. 1-2, whose backward
+    carrier 1p is then the probes' own offset, are left out with a note, not a crash."""
+    w_c = 22.1 * RPM
+    theta = w_c * np.arange(N) / FS
+    e_m, e_s, back = 15e-6 * np.exp(-0.8j), 8e-6 * np.exp(1.9j), 3e-6 * np.exp(0.4j)
+    w_carrier = (
+        e_m * np.exp(2j * theta)
+        + e_s * np.exp(1j * SUN2 * theta)
+        + back * np.exp(-1j * SUN2 * theta)
+    )
+    doc = discover(make_run(np.exp(1j * theta) * w_carrier, w_c, "fixed", seed=4)).to_dict()
+    found = whirls(doc)
+    assert_phasor(found[("sun_2p", 1)], e_s)
+    assert_phasor(found[("sun_2p", -1)], back)
+    a = doc["analytic"]
+    assert a["whirl"]["sun_2p"] == "forward" and a["whirl"]["main_shaft_2p"] == "forward"
+    # Eqs. 4-5 fitted as they stand: their E's are the forward circles, within 4 SE
+    assert a["parameters"]["E_S"] == pytest.approx(abs(e_s), abs=TOL)
+    assert a["parameters"]["E_M"] == pytest.approx(abs(e_m), abs=TOL)
+    assert a["parameters"]["theta_S"] == pytest.approx(np.angle(e_s), abs=TOL / abs(e_s))
+    assert a["sympy_check"]["equal"], a["sympy_check"]
+    assert a["eqs_1_2"] is None
+    assert any("Eqs. 1-2 not fitted" in n and "offset" in n for n in doc["notes"])
+
+
 # -- item 6: modulation sidebands -----------------------------------------------
 
 

@@ -449,6 +449,7 @@ def discover(
     drops = ablation(data, selected, gram)
     order = sorted(range(len(selected.terms)), key=lambda k: -drops[k])
     analytic = check_analytic(selected, kin, data, front, stats)
+    notes.extend(analytic.notes)
     return Discovery(
         run_name=run.name,
         engine=backend.name,

@@ -143,9 +143,14 @@ def _render_discovery(result: Any) -> None:
             ph,
             f"{p[ph]:+.3f}",
             f"{se[ph]:.4f}",
-            a["whirl"].get(comp, "") if comp not in a["missing"] else "not in the model",
+            a["whirl"].get(comp, "") if comp not in a["missing"] else "absent",
         )
     con.print(fit(paper, con))
+    if a["missing"]:
+        con.print(
+            "absent: not in the discovered model; Eqs. 4-5 fitted with it all the same "
+            "(a forward circle)"
+        )
     if p.get("E_C") is not None:
         one_p = p["E_C"] * math.cos(math.radians(alpha))
         con.print(
@@ -154,8 +159,8 @@ def _render_discovery(result: Any) -> None:
             f"{p['E_C'] * 1e6:.3f} µm"
         )
     con.print(
-        f"matched {', '.join(a['matched']) or '-'}; missing {', '.join(a['missing']) or '-'}; "
-        f"R² of Eqs. 4-5 alone {a['r2']:.4f}"
+        f"matched {', '.join(a['matched']) or '-'}; missing {', '.join(a['missing']) or '-'}"
+        + ("" if a["r2"] is None else f"; R² of Eqs. 4-5 alone {a['r2']:.4f}")
     )
     check = a.get("sympy_check")
     if check is not None:

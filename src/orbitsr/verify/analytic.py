@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from orbitsr.exceptions import KinematicsError
 from orbitsr.kinematics import Kinematics
 from orbitsr.pareto import PAPER_R2, ParetoFront
 from orbitsr.search.linear import Data, Fit, hac_covariance
@@ -59,7 +60,7 @@ class AnalyticCheck:
     parameters: dict[str, float | None]
     standard_errors: dict[str, float | None]
     whirl: dict[str, str]
-    r2: float
+    r2: float | None  # Eqs. 4-5 alone; None where they cannot be fitted
     matched: list[str]
     missing: list[str]
     extra: list[str]
@@ -71,10 +72,38 @@ class AnalyticCheck:
     eqs_1_2: PaperFit | None = None
     identity: Identity | None = None
     neglected: dict[str, float] = field(default_factory=dict)  # Wald test of the extras
+    notes: list[str] = field(default_factory=list)
 
 
 def _major(fwd: complex, bwd: complex) -> str:
     return "forward" if abs(fwd) >= abs(bwd) else "backward"
+
+
+def _whirls(model: Fit) -> dict[tuple[str, int], tuple[int, int]]:
+    """(source label, direction) -> (term, column) of every physical whirl in ``model``.
+
+    For carrier-mounted probes a term's two columns are its component's two
+    whirls; for housing-fixed ones each column carries its own (a line's two
+    whirls are two terms).
+    """
+    out: dict[tuple[str, int], tuple[int, int]] = {}
+    for k, term in enumerate(model.terms):
+        if term.covariate is not None:
+            continue  # a slope with a load, not a line
+        for col in (0, 1):
+            w = term.whirl(col)
+            if w is not None and w.sideband_order == 0:
+                out.setdefault((w.label, w.direction), (k, col))
+    return out
+
+
+def _coef(
+    model: Fit, where: dict[tuple[str, int], tuple[int, int]], label: str, direction: int
+) -> complex:
+    if (label, direction) not in where:
+        return 0j
+    k, col = where[(label, direction)]
+    return model.phasor(k)[col]
 
 
 def paper_parameters(
@@ -89,13 +118,12 @@ def paper_parameters(
     params: dict[str, float | None] = {}
     ses: dict[str, float | None] = {}
     whirl: dict[str, str] = {}
-    index = {t.component: k for k, t in enumerate(model.terms)}
+    where = _whirls(model)
     for comp, (amp, phase, _src, _h, cos_alpha) in PAPER_TERMS.items():
         params[amp] = params[phase] = ses[amp] = ses[phase] = None
-        if comp not in index:
+        if comp not in {label for label, _ in where}:
             continue
-        k = index[comp]
-        fwd, bwd = model.phasor(k)
+        fwd, bwd = _coef(model, where, comp, 1), _coef(model, where, comp, -1)
         scale = math.cos(alpha) if cos_alpha else 1.0
         whirl[comp] = _major(fwd, bwd)
         if whirl[comp] == "forward":
@@ -104,12 +132,13 @@ def paper_parameters(
             params[amp] = abs(bwd) / scale
             params[phase] = wrap(math.pi / 2 - float(np.angle(bwd)))
         if stats is not None:
+            k, col = where[(comp, 1 if whirl[comp] == "forward" else -1)]
             s = stats[k]
             ses[amp] = s.forward_se / scale
-            ses[phase] = s.phase_se if whirl[comp] == "forward" else s.backward_phase_se
-    if "planet_runout" in index:
-        k = index["planet_runout"]
-        fwd, bwd = model.phasor(k)
+            ses[phase] = s.phase_se if col == 0 else s.backward_phase_se
+    if ("planet_runout", 1) in where or ("planet_runout", -1) in where:
+        fwd = _coef(model, where, "planet_runout", 1)
+        bwd = _coef(model, where, "planet_runout", -1)
         whirl["planet_runout"] = _major(fwd, bwd)
         # Eq. 1-2 for planet 1 (φ_1 = 0): amplitude ε_P cos α, phase −β_P − α
         if whirl["planet_runout"] == "forward":
@@ -136,13 +165,22 @@ def check_analytic(
     stats: list[TermStats],
 ) -> AnalyticCheck:
     """Compare ``model`` (and every front member) with Eqs. 4–5."""
-    free, _, whirl = paper_parameters(model, kin, stats)
-    constrained = fit_paper(data, kin, "4-5", whirl=whirl)
-    eqs_1_2 = fit_paper(data, kin, "1-2", whirl=whirl)
-    params: dict[str, float | None] = {**constrained.parameters, **eqs_1_2.parameters}
-    ses: dict[str, float | None] = {**constrained.standard_errors, **eqs_1_2.standard_errors}
+    free, free_ses, whirl = paper_parameters(model, kin, stats)
+    notes: list[str] = []
+    constrained = _fit_or_none(data, kin, "4-5", whirl, notes)
+    eqs_1_2 = _fit_or_none(data, kin, "1-2", whirl, notes)
+    params: dict[str, float | None] = dict(free)
+    ses: dict[str, float | None] = dict(free_ses)
+    for paper in (constrained, eqs_1_2):
+        if paper is not None:
+            params.update(paper.parameters)
+            ses.update(paper.standard_errors)
     hac = hac_covariance(data, model, BLOCKS)  # one pass, for the identity and the Wald test
-    check = identity(model, kin, constrained, hac_var(data, model, hac))
+    check = (
+        None
+        if constrained is None
+        else identity(model, kin, constrained, hac_var(data, model, hac))
+    )
     components = [t.component for t in model.terms]
     matched, missing, extra = _lists(components)
     for comp in matched:
@@ -163,7 +201,7 @@ def check_analytic(
                 "whirl": w,
             }
         )
-    r2 = constrained.r2  # Eqs. 4-5 alone, each term in its discovered handedness
+    r2 = None if constrained is None else constrained.r2  # Eqs. 4-5 alone, as discovered
     return AnalyticCheck(
         parameters=params,
         standard_errors=ses,
@@ -172,7 +210,7 @@ def check_analytic(
         matched=matched,
         missing=missing,
         extra=extra,
-        sympy_equal=check.equal,
+        sympy_equal=check is not None and check.equal,
         simplest_above_0_97=None
         if simplest is None
         else {"complexity": simplest.complexity, "components": simplest.components},
@@ -181,5 +219,18 @@ def check_analytic(
         constrained=constrained,
         eqs_1_2=eqs_1_2,
         identity=check,
-        neglected=wald_extras(data, model, constrained, hac),
+        neglected={} if constrained is None else wald_extras(data, model, constrained, hac),
+        notes=notes,
     )
+
+
+def _fit_or_none(
+    data: Data, kin: Kinematics, equations: str, whirl: dict[str, str], notes: list[str]
+) -> PaperFit | None:
+    """Eqs. 4-5 or 1-2 fitted, or None (with a note) where a term is not a line:
+    for housing-fixed probes a backward carrier 1p is the probes' own offset."""
+    try:
+        return fit_paper(data, kin, equations, whirl=whirl)
+    except KinematicsError as exc:
+        notes.append(f"Eqs. {equations} not fitted as they stand: {exc}")
+        return None

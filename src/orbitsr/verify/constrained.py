@@ -134,8 +134,11 @@ def fit_paper(
     """
     spec = EQUATIONS[equations]
     alpha = kin.gearbox.pressure_angle_rad
-    terms: list[Term] = [make_term(kin, s[3], s[4]) for s in spec]
     hand = {s[0]: (whirl or {}).get(s[0], s[6]) for s in spec}
+    # housing-fixed probes: each whirl is its own column pair (make_term's whirl)
+    terms: list[Term] = [
+        make_term(kin, s[3], s[4], 1 if hand[s[0]] == "forward" else -1) for s in spec
+    ]
     cols = [0] + [1 + 2 * k + (hand[s[0]] == "backward") for k, s in enumerate(spec)]
 
     def phi_of(sl: slice) -> np.ndarray:
@@ -217,29 +220,40 @@ def identity(
             return amp * sp.cos(a + ph), amp * sp.sin(a + ph)
         return amp * sp.cos(a - ph), -amp * sp.sin(a - ph)
 
+    present: set[str] = set()  # paper terms the model carries (in their fitted whirl)
+    labels = _labels(model.terms)
     for k, term in enumerate(model.terms):
         if term.covariate is not None:
             continue  # a line's slope with a load: a neglected term, the same on both sides
         a = term.sympy_angle(kin)
-        symbols[term.component] = a
+        symbols[labels[k]] = a
         fwd, bwd = model.phasor(k)
         for direction, c, j in (("forward", fwd, 1 + 2 * k), ("backward", bwd, 2 + 2 * k)):
             dz, dy = circle(c, a, direction == "forward")
             z_d, y_d = z_d + dz, y_d + dy
-            key = f"{term.component}:{direction}"
-            own = term.component in paper_terms and paper.whirl[term.component] == direction
-            rc = paper.phasors[term.component] if own else c
+            key = f"{labels[k]}:{direction}"
+            # the physical whirl this column carries (housing-fixed probes: not the column's)
+            w = term.whirl(0 if direction == "forward" else 1)
+            phys = None if w is None else ("forward" if w.direction > 0 else "backward")
+            label = "" if w is None else w.label
+            own = label in paper_terms and paper.whirl[label] == phys
+            if own:
+                present.add(label)
+            rc = paper.phasors[label] if own else c
             pz, py = circle(rc, a, direction == "forward")
             z_p, y_p = z_p + pz, y_p + py
-            extra = paper.phasor_var[term.component] if own else 0.0
+            extra = paper.phasor_var[label] if own else 0.0
             sigma[key] = math.sqrt(float(model_var[j]) + extra)
-    for comp in paper_terms - set(symbols):  # a paper term the model lacks: its Eqs. 4-5 part
+    for comp in paper_terms - present:  # a paper term the model lacks: its Eqs. 4-5 part
         spec = next(s for s in EQUATIONS[paper.equations] if s[0] == comp)
-        a = make_term(kin, spec[3], spec[4]).sympy_angle(kin)
-        symbols[comp] = a
+        hand = 1 if paper.whirl[comp] == "forward" else -1
+        a = make_term(kin, spec[3], spec[4], hand).sympy_angle(kin)
+        comp_key = next((k for k, v in symbols.items() if sp.expand(v - a) == 0), comp)
+        symbols[comp_key] = a
         pz, py = circle(paper.phasors[comp], a, paper.whirl[comp] == "forward")
         z_p, y_p = z_p + pz, y_p + py
-        sigma[f"{comp}:{paper.whirl[comp]}"] = math.sqrt(paper.phasor_var[comp])
+        key = f"{comp_key}:{paper.whirl[comp]}"
+        sigma[key] = math.sqrt(sigma.get(key, 0.0) ** 2 + paper.phasor_var[comp])
     diff = _phasor_difference(z_d - z_p, y_d - y_p, symbols)
     worst, worst_z = None, 0.0
     for key, d in diff.items():
@@ -248,6 +262,16 @@ def identity(
         if z > worst_z:
             worst, worst_z = key, z
     return Identity(worst_z <= z_tol, z_tol, worst, worst_z)
+
+
+def _labels(terms: tuple[Term, ...]) -> list[str]:
+    """One name per term: its component, with its order when two terms share one
+    (housing-fixed probes: a line's two whirls are two terms)."""
+    names = [t.component for t in terms]
+    return [
+        n if names.count(n) == 1 else f"{n} (order {t.order:.4g})"
+        for n, t in zip(names, terms, strict=True)
+    ]
 
 
 def _phasor_difference(
