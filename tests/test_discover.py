@@ -528,3 +528,97 @@ def test_speed_ramp_tells_shaft_locked_from_time_locked_lines():
     assert time_locked["amplitude_m"] < 4 * se
     assert_phasors(result, want, lambda f: se)
     assert result.to_dict()["noise_m"] == pytest.approx(SIGMA, rel=0.03)
+
+
+# -- found by an independent examiner: 1/f noise, coloured SEs, estimated frequencies --
+
+
+def pink(rng: np.random.Generator, n: int, rms: float) -> np.ndarray:
+    """Noise with a 1/f spectrum from 1/T to Nyquist (shaped white noise), rms per axis."""
+    spec = np.fft.rfft(rng.standard_normal(n))
+    f = np.fft.rfftfreq(n)
+    f[0] = f[1]
+    x = np.fft.irfft(spec / np.sqrt(f), n)
+    return x * rms / x.std()
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_one_over_f_noise_invents_no_line_and_widens_the_ses(seed):
+    """3 µm of 1/f noise (plus 0.5 µm white) made 1-4 'unexplained' lines at 0.01-0.05 Hz,
+    each test against a band median that lay far below the noise so near 0 Hz. Now
+    the 1p and 2p are all there is besides a true 1.5 µm line at 2.9 Hz, and each SE is
+    the noise at its own frequency: the 1p's is 4x the white σ/√N."""
+    rng = np.random.default_rng(100 + seed)
+    n = round(T_RUN * FS)
+    t = np.arange(n) / FS
+    w0 = 22.1 * RPM
+    truth = {"carrier_1p": 10e-6, "main_shaft_2p": 6e-6, "unexplained": 1.5e-6}
+    w = (
+        50e-6
+        + 10e-6 * np.exp(1j * (w0 * t + 0.3))
+        + 6e-6 * np.exp(1j * (2 * w0 * t + 1.0))
+        + 1.5e-6 * np.exp(1j * (2 * np.pi * 2.9 * t + 0.5))
+    )
+    noise = pink(rng, n, 3e-6) + 1j * pink(rng, n, 3e-6)
+    w = w + noise + 0.5e-6 * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
+    doc = discover(numpy_run(w, w0)).to_dict()
+    rows = {r["component"]: r for r in doc["terms"]}
+    assert sorted(r["component"] for r in doc["terms"]) == sorted(truth), doc["terms"]
+    assert rows["unexplained"]["frequency_hz"] == pytest.approx(2.9, abs=1e-3)
+    for comp, amp in truth.items():
+        row = rows[comp]
+        assert abs(row["amplitude_m"] - amp) < 4 * row["amplitude_se_m"], (comp, row)
+    white = doc["noise_m"] / math.sqrt(n)
+    assert rows["carrier_1p"]["amplitude_se_m"] > 2.5 * white
+
+
+def test_ses_under_ar1_noise_match_the_scatter_over_seeds():
+    """AR(1) noise, ρ = 0.9: the SEs were σ/√N, 2-4x below the scatter. Over 10 seeds each
+    line's reported SE must match the seeds' own scatter of its amplitude error within
+    the band a 10-seed scatter allows (0.6-1.6)."""
+    n = round(T_RUN * FS)
+    t = np.arange(n) / FS
+    w0 = 22.1 * RPM
+    w, want = kinematic_orbit(w0 * t)
+    errors: dict[str, list[float]] = {c: [] for c in want}
+    ses: dict[str, list[float]] = {c: [] for c in want}
+    for seed in range(10):
+        rng = np.random.default_rng(200 + seed)
+        doc = discover(numpy_run(w + ar1(rng, n, SIGMA, 0.9), w0)).to_dict()
+        rows = {r["component"]: r for r in doc["terms"]}
+        for comp, fwd in want.items():
+            errors[comp].append(rows[comp]["amplitude_m"] - abs(fwd))
+            ses[comp].append(rows[comp]["amplitude_se_m"])
+    orders = {"carrier_1p": 1.0, "main_shaft_2p": 2.0, "sun_2p": SUN2}
+    for comp in want:
+        scatter = math.sqrt(float(np.mean(np.square(errors[comp]))))
+        reported = float(np.median(ses[comp]))
+        assert 0.6 < reported / scatter < 1.6, (comp, reported, scatter)
+        # and it is the bound for coloured noise, sqrt(S(f)/N), within the level's 15 %
+        theory = phasor_se(n, SIGMA, 0.9, orders[comp] * w0 / (2 * math.pi))
+        assert reported == pytest.approx(theory, rel=0.15), (comp, reported, theory)
+
+
+def test_the_phase_se_of_a_line_whose_frequency_was_estimated_counts_that_estimate():
+    """A line found by its own frequency: its phase at t = 0 scatters 2x the known-frequency
+    bound (the frequency's error grows it over the run). Over 12 seeds the reported
+    phase SE must match the scatter within 0.65-1.5 (it was 0.54)."""
+    n = round(T_RUN * FS)
+    t = np.arange(n) / FS
+    w0 = 22.1 * RPM
+    line = 3e-6 * np.exp(1j * 0.7)
+    tangential, reported = [], []
+    for seed in range(12):
+        rng = np.random.default_rng(300 + seed)
+        w = 20e-6 * np.exp(1j * w0 * t) + line * np.exp(2j * np.pi * 3.3 * t)
+        w = w + SIGMA * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
+        doc = discover(numpy_run(w, w0)).to_dict()
+        row = next(r for r in doc["terms"] if r["component"] == "unexplained")
+        tangential.append(
+            abs(line) * math.remainder(row["phase_rad"] - np.angle(line), 2 * math.pi)
+        )
+        reported.append(abs(line) * row["phase_se_rad"])
+    scatter = math.sqrt(float(np.mean(np.square(tangential))))
+    assert 0.65 < float(np.median(reported)) / scatter < 1.5
+    # and it is the 2x of the bound, not the bound itself
+    assert float(np.median(reported)) == pytest.approx(2 * SIGMA / math.sqrt(n), rel=0.1)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -29,7 +30,9 @@ from orbitsr.pareto import ParetoFront, expression
 from orbitsr.run import Run
 from orbitsr.search import get_engine
 from orbitsr.search.base import SearchBackend, SearchOutcome, SearchProblem
-from orbitsr.search.linear import Data, Fit, Gram
+from orbitsr.search.embedded import DRIFT_CYCLES
+from orbitsr.search.linear import Data, Fit, Gram, residual
+from orbitsr.search.noise import NoiseSpectrum
 from orbitsr.threads import one_blas_thread
 from orbitsr.verify.analytic import AnalyticCheck, check_analytic
 from orbitsr.verify.metrics import (
@@ -310,6 +313,14 @@ def _without_drift(data: Data, model: Fit) -> tuple[Data, Fit]:
     return data.with_w(w), replace(model, drift=np.zeros(0, complex))
 
 
+def _noise_level(data: Data, model: Fit, kin: Kinematics) -> Callable[[Term], float]:
+    """E|n|² of the final residual near each term's frequency (coloured-noise SEs)."""
+    fs = kin.sample_rate_hz
+    floor = DRIFT_CYCLES / (data.span[1] - data.span[0] + 1.0 / fs)
+    spec = NoiseSpectrum(data, residual(data, model), fs, floor)
+    return lambda term: spec.whirl_level(term.frequency_hz(kin))
+
+
 def _selected_gram(outcome: SearchOutcome, data: Data, selected: Fit) -> Gram:
     """The Gram matrix of the selected terms on the detrended data.
 
@@ -444,7 +455,7 @@ def discover(
     drift = outcome.selected if outcome.selected.drift.size else None
     tss = total_sum_of_squares(data)
     front = ParetoFront(outcome.models, kin, tss)
-    stats = term_stats(selected, outcome.noise_var)
+    stats = term_stats(selected, outcome.noise_var, data, _noise_level(data, selected, kin))
     gram = _selected_gram(outcome, data, selected)  # ablation and build-up refit from it
     drops = ablation(data, selected, gram)
     order = sorted(range(len(selected.terms)), key=lambda k: -drops[k])

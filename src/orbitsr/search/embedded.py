@@ -198,6 +198,8 @@ class EmbeddedSearch(SearchBackend):
         cell_hz = 1.0 / duration
         sep_hz = MIN_SEP_CYCLES * cell_hz
         library = list(problem.terms)
+        # a line no source explains is sought only where its noise is measurable
+        line_floor_hz = max(DRIFT_CYCLES * cell_hz, spec.min_line_hz)
 
         def seen(term: Term) -> float:  # where the samples show it: an alias above Nyquist
             return term.frequency_hz(kin)
@@ -215,13 +217,18 @@ class EmbeddedSearch(SearchBackend):
             res = aug.residual()
             taken = [seen(t) for t in (*aug.base,)] + tried
             found: list[tuple[Term, float, float]] = []  # (term, rss, peak Hz)
-            f0 = _peak_hz(data, res, fs, taken, sep_hz, DRIFT_CYCLES * cell_hz, spec.coarse)
+            f0 = _peak_hz(data, res, fs, taken, sep_hz, line_floor_hz, spec.coarse)
             domains: list[tuple[float, Callable[[float], Term], float]] = [
                 (f0, fixed_frequency_term, 1.0)
             ]
             if varying:
                 q0 = _peak_order(
-                    data, res, [f / fc for f in taken], revs, lambda q: spec.coarse(q * fc)
+                    data,
+                    res,
+                    [f / fc for f in taken],
+                    revs,
+                    lambda q: spec.coarse(q * fc),
+                    line_floor_hz / fc,
                 )
                 domains.append((q0 * fc, _order_term, fc))
             for peak, make, unit in domains:
@@ -234,7 +241,7 @@ class EmbeddedSearch(SearchBackend):
                     found.append((lib, aug.rss(lib), seen(lib)))
                 elif not near:
                     cand, rss = self._refine(
-                        aug, make, peak / unit, 0.5 * cell_hz / unit, DRIFT_CYCLES * cell_hz / unit
+                        aug, make, peak / unit, 0.5 * cell_hz / unit, line_floor_hz / unit
                     )
                     found.append((cand, rss, peak))
             if not found:
@@ -265,7 +272,7 @@ class EmbeddedSearch(SearchBackend):
                 notes.append(f"{cand.component} added from the residual spectrum")
                 terms = [*terms, cand]
                 tried.append(f)
-        return terms, self._polish(gram, terms, extra, drift, cell_hz, fc)
+        return terms, self._polish(gram, terms, extra, drift, cell_hz, fc, line_floor_hz)
 
     def _polish(
         self,
@@ -275,6 +282,7 @@ class EmbeddedSearch(SearchBackend):
         drift: int,
         cell_hz: float,
         fc: float,
+        floor_hz: float,
     ) -> list[Term]:
         """Refine each unexplained line again beside the others (one coordinate pass)."""
         if len(extra) < 2:
@@ -285,9 +293,7 @@ class EmbeddedSearch(SearchBackend):
             unit = 1.0 if term.fixed_hz is not None else fc
             make = fixed_frequency_term if term.fixed_hz is not None else _order_term
             x0 = term.fixed_hz if term.fixed_hz is not None else term.order
-            out[i], _ = self._refine(
-                aug, make, x0, 0.25 * cell_hz / unit, DRIFT_CYCLES * cell_hz / unit
-            )
+            out[i], _ = self._refine(aug, make, x0, 0.25 * cell_hz / unit, floor_hz / unit)
         return out
 
     # -- the whole search ----------------------------------------------------
@@ -438,6 +444,7 @@ def _peak_order(
     exclude: Sequence[float],
     revs: float,
     noise: Callable[[np.ndarray], np.ndarray],
+    floor: float = 0.0,
 ) -> float:
     """Order (cycles per carrier turn) of the strongest residual line.
 
@@ -450,7 +457,9 @@ def _peak_order(
     grid = np.linspace(0.0, float(u[-1]), data.n)
     series = np.interp(grid, u, res.real) + 1j * np.interp(grid, u, res.imag)
     cell = 1.0 / revs
-    return _folded_peak(series, grid[1] - grid[0], exclude, MIN_SEP_CYCLES * cell, 2 * cell, noise)
+    return _folded_peak(
+        series, grid[1] - grid[0], exclude, MIN_SEP_CYCLES * cell, max(2 * cell, floor), noise
+    )
 
 
 def _speed_varies(data: Data) -> bool:

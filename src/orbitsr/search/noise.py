@@ -24,6 +24,11 @@ __all__ = ["NoiseSpectrum"]
 BAND_CELLS = 100
 # Left out around f: the Hann main lobe (±2 cells) and a little more.
 GUARD_CELLS = 3
+# Bins a band keeps on each side of f where the drift band would cut it: closer to
+# 0 Hz the band is narrowed to stay symmetric (so a spectrum rising towards 0 Hz,
+# 1/f, is judged at f and not by its quieter upper neighbours); with fewer than
+# this many a side, the noise there cannot be told from a line (min_line_hz).
+MIN_SIDE = 6
 # median / mean of an exponential variable
 _LN2 = math.log(2.0)
 
@@ -56,6 +61,7 @@ class NoiseSpectrum:
         self.cell_hz = sample_rate_hz / length  # one resolution cell, 1/T
         freqs = sfft.fftfreq(self.nfft, 1.0 / sample_rate_hz)
         self._usable = np.abs(freqs) > floor_hz
+        self._floor_bin = math.floor(floor_hz / self.df)
         # coarse levels for whitening a periodogram: medians of blocks of 2·BAND_CELLS
         order = np.argsort(freqs)
         width = max(round(2 * BAND_CELLS * self.cell_hz / self.df), 8)
@@ -64,16 +70,37 @@ class NoiseSpectrum:
         p_sorted = np.where(self._usable[order], self.power[order], np.nan)
         blocks = p_sorted[: nb * width].reshape(nb, width)
         ok = np.isfinite(blocks).sum(axis=1) >= 8
-        self._centres = f_sorted.mean(axis=1)[ok]
-        self._levels = np.nanmedian(blocks[ok], axis=1) / _LN2 if ok.any() else np.ones(1)
-        if not ok.any():
-            self._centres = np.zeros(1)
+        centres = f_sorted.mean(axis=1)[ok]
+        levels = np.nanmedian(blocks[ok], axis=1) / _LN2 if ok.any() else np.ones(0)
+        # near the drift band the blocks are too coarse for a rising spectrum: levels
+        # of the narrowed symmetric bands there, on a log-spaced grid
+        near = 2 * BAND_CELLS * self.cell_hz
+        lo = self.min_line_hz
+        if lo < near:
+            grid = np.geomspace(lo, near, 24)
+            grid = np.concatenate([-grid[::-1], grid])
+            keep = np.abs(centres) >= near
+            centres = np.concatenate([centres[keep], grid])
+            levels = np.concatenate([levels[keep], [self.level(f) for f in grid]])
+        order = np.argsort(centres)
+        self._centres = centres[order] if centres.size else np.zeros(1)
+        self._levels = levels[order] if levels.size else np.ones(1)
+
+    @property
+    def min_line_hz(self) -> float:
+        """Lowest |f| whose band keeps MIN_SIDE bins on each side: a line sought
+        without a kinematic source below it is drift (its noise is not measurable)."""
+        guard = round(GUARD_CELLS * self.cell_hz / self.df)
+        return (self._floor_bin + 1 + guard + MIN_SIDE) * self.df
 
     def level(self, frequency_hz: float) -> float:
         """E|n|² per sample of the noise near the signed frequency (whirl direction)."""
         k = round(frequency_hz / self.df)
         band = max(round(BAND_CELLS * self.cell_hz / self.df), 8)
         guard = round(GUARD_CELLS * self.cell_hz / self.df)
+        room = abs(k) - self._floor_bin - 1  # bins between f and the drift band
+        if room < band and room - guard >= MIN_SIDE:
+            band = room  # symmetric about f
         offsets = np.concatenate([np.arange(-band, -guard), np.arange(guard + 1, band + 1)])
         bins = (k + offsets) % self.nfft
         bins = bins[self._usable[bins]]

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from orbitsr.library.base import Term
 from orbitsr.search.linear import Data, Fit, Gram, residual
 
 __all__ = ["Goodness", "TermStats", "ablation", "buildup", "goodness", "term_stats"]
@@ -75,24 +78,60 @@ class TermStats:
     backward_phase_se: float
 
 
-def term_stats(model: Fit, noise_var: float) -> list[TermStats]:
+# A term's own noise level replaces the white variance only when the two differ by
+# more than the level's scatter allows: a median of ~200 periodogram bins scatters
+# by ~10 %, the larger of two whirls' by +6 ± 8 %, so 1.5 is 5 SD away and white
+# noise keeps the exact σ/√N (a coloured SE below that is at most 22 % low).
+COLOURED = 1.5
+
+
+def term_stats(
+    model: Fit,
+    noise_var: float,
+    data: Data | None = None,
+    level: Callable[[Term], float] | None = None,
+) -> list[TermStats]:
     """Phasors and standard errors of every term of ``model``.
 
-    The per-axis SE is :meth:`Fit.phasor_se`'s (white noise, the Cramér–Rao
-    bound), split evenly between the radial (amplitude) and tangential (phase)
-    parts.
+    The per-axis SE is :meth:`Fit.phasor_se`'s, split evenly between the
+    radial (amplitude) and tangential (phase) parts. Its noise variance is
+    ``noise_var`` (white noise: the Cramér–Rao bound σ/√N), or the noise at
+    the term's own frequency, ``level(term)``, where the residual is coloured
+    (the two differ by more than ``COLOURED``×): a line's SE is then
+    sqrt(S(f)/N), the bound for a sinusoid in coloured noise.
+
+    A line whose frequency was estimated (``unexplained``) has a phase at
+    the origin that carries the frequency's error too: its phase SE is
+    multiplied by sqrt(1 + x̄²/var(x)), x the samples' times (or carrier
+    angles, for an order-locked line), 2 for a run starting at 0 (``data``
+    gives the samples; without it the factor is left out).
     """
     out = []
-    for k in range(len(model.terms)):
+    for k, term in enumerate(model.terms):
         f, b = model.phasor(k)
-        se_f, se_b = model.phasor_se(k, noise_var)
+        var = noise_var
+        if level is not None and noise_var > 0:
+            ratio = level(term) / noise_var
+            if not 1 / COLOURED <= ratio <= COLOURED:
+                var = noise_var * ratio
+        se_f, se_b = model.phasor_se(k, var)
+        turn = 1.0 if data is None else _estimated_frequency_factor(term, data)
         out.append(
             TermStats(
                 forward=complex(f),
                 backward=complex(b),
                 forward_se=se_f,
-                phase_se=se_f / abs(f) if abs(f) > 0 else float("inf"),
-                backward_phase_se=se_b / abs(b) if abs(b) > 0 else float("inf"),
+                phase_se=turn * se_f / abs(f) if abs(f) > 0 else float("inf"),
+                backward_phase_se=turn * se_b / abs(b) if abs(b) > 0 else float("inf"),
             )
         )
     return out
+
+
+def _estimated_frequency_factor(term: Term, data: Data) -> float:
+    """How much an estimated frequency widens the phase at x = 0 (1 for a known one)."""
+    if term.component != "unexplained":
+        return 1.0
+    x = data.t if term.fixed_hz is not None else data.theta_c
+    spread = float(np.var(x))
+    return math.sqrt(1.0 + float(np.mean(x)) ** 2 / spread) if spread > 0 else 1.0
