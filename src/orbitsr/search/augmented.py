@@ -4,14 +4,14 @@ Refining the frequency of a line no library term explains asks for the
 residual of the base model with one more term, dozens of times. The base's
 Gram matrix comes from the search's own (:meth:`Gram.restrict`, no pass); a
 trial costs the products of one new column pair with the base's forward
-columns (two matrix-vector products, since a backward column is the
-conjugate of its forward one) and a small solve.
+columns (two inner products per column, since a backward column is the
+conjugate of its forward one) and a small solve. The forward columns are the
+data's cached ones, not copies: a long run holds them once.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg.blas import zgemv
 
 from orbitsr.library.base import Term
 from orbitsr.search.data import drift_basis, forward_column
@@ -40,9 +40,7 @@ class Augmented:
         # Gram column of each forward column: term k at 1 + 2k, drift after, added after that
         self._pairs = [1 + 2 * j for j in range(k)]
         self._drift_cols = list(range(1 + 2 * k, 1 + 2 * k + gram.drift))
-        self._e = np.empty((data.n, k), complex, order="F")
-        for j, term in enumerate(self.base):
-            self._e[:, j] = self._column(term)
+        self._e = [self._column(term) for term in self.base]
         self._d = drift_basis(data.t, gram.drift, data.span)
 
     def _column(self, term: Term) -> np.ndarray:
@@ -52,11 +50,8 @@ class Augmented:
     def _system(self, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The Gram matrix and projection with the column pair (e, ē) appended."""
         p = self.g.shape[0]
-        if self._e.shape[1]:
-            a = zgemv(1.0, self._e, e, trans=2)  # Σ ē_j e: forward column j against e
-            s = zgemv(1.0, self._e, e, trans=1)  # Σ e_j e: backward column j against e
-        else:
-            a = s = np.zeros(0, complex)
+        a = np.array([np.vdot(c, e) for c in self._e], complex)  # Σ ē_j e: forward j
+        s = np.array([np.dot(c, e) for c in self._e], complex)  # Σ e_j e: backward j
         cross = np.empty((p, 2), complex)
         total = e.sum()
         cross[0] = total, np.conj(total)
@@ -96,8 +91,7 @@ class Augmented:
         e = self._column(term)
         self.g, self.b = self._system(e)
         self._pairs.append(self.g.shape[0] - 2)
-        self._e = np.column_stack([self._e, e])
-        self._e = np.asfortranarray(self._e)
+        self._e.append(e)
         self.base.append(term)
 
     def _order(self) -> list[int]:
@@ -118,8 +112,10 @@ class Augmented:
     def residual(self) -> np.ndarray:
         """w minus the base model, at the data's samples."""
         coef = np.linalg.solve(self.g, self.b)
-        fwd, bwd = coef[self._pairs], coef[[c + 1 for c in self._pairs]]
-        pred = coef[0] + self._e @ fwd + np.conj(self._e @ np.conj(bwd))  # B ē = conj(conj(B) e)
+        pred = np.full(self.data.n, coef[0])
+        for col, c in zip(self._pairs, self._e, strict=True):
+            pred += coef[col] * c
+            pred += coef[col + 1] * np.conj(c)
         if self._drift_cols:
             pred = pred + self._d @ coef[self._drift_cols]
         return self.data.w - pred
