@@ -141,9 +141,10 @@ DYNAMIC_EFFECTS = (
 )
 
 
-def dynamic_case(effect: str, seed: int, seconds: float) -> dict:
+def dynamic_case(effect: str | None, seed: int, seconds: float) -> dict:
     """Measured: orbitsr's dynamic model of grc-rated (every mechanism, 2 µm noise);
-    simulated: the quasi-static model with ``effect`` withheld. Trains at 22.1 rpm,
+    simulated: the quasi-static model with ``effect`` withheld (None: nothing withheld,
+    the control: what the two model forms alone differ by). Trains at 22.1 rpm,
     -200 kN; judged at 14.7 rpm, +200 kN."""
     from orbitsr.sim import load_case
     from orbitsr.sim.dynamic import simulate as dynamic
@@ -152,7 +153,8 @@ def dynamic_case(effect: str, seed: int, seconds: float) -> dict:
     runs = []
     for rpm, load in ((22.1, -200.0), (14.7, 200.0)):
         span = seconds * 22.1 / rpm
-        m_case, s_case = load_case("grc-rated"), load_case(f"withheld-{effect}")
+        m_case = load_case("grc-rated")
+        s_case = load_case("grc-rated" if effect is None else f"withheld-{effect}")
         for c in (m_case, s_case):
             c.operating.rpm, c.operating.non_torque_load_kN = rpm, load
         m = dynamic(m_case, seconds=span, seed=seed, probe_noise_um=2.0, truth=False).run
@@ -161,14 +163,16 @@ def dynamic_case(effect: str, seed: int, seconds: float) -> dict:
         runs.append((m, s))
     t0 = time.perf_counter()
     result = gap(*runs[0], heldout=[runs[1]])
-    name = f"dynamic-vs-quasi-static-{effect}-s{seed}"
-    return _row(result, name, "withheld", effect, time.perf_counter() - t0)
+    name = f"dynamic-vs-quasi-static-{effect or 'nothing-withheld'}-s{seed}"
+    kind = "control" if effect is None else "withheld"
+    return _row(result, name, kind, effect, time.perf_counter() - t0)
 
 
 def summarise(rows: list[dict]) -> tuple[str, list[str]]:
     withheld = [r for r in rows if r["kind"] == "withheld"]
-    special = [r for r in rows if r["kind"] != "withheld"]
+    special = [r for r in rows if r["kind"] not in ("withheld", "control")]
     first = sum(r["first_missing"] == r["withheld"] for r in withheld)
+    among = sum(r["withheld"] in r["recommended"] for r in withheld)
     base_first = sum(
         r["main_line"] is not None and r["baseline_first"] == r["main_line"] for r in withheld
     )
@@ -189,6 +193,8 @@ def summarise(rows: list[dict]) -> tuple[str, list[str]]:
         "|---|---|---|---|",
         f"| withheld effect first among missing effects | {first}/{nw} ({100 * first / nw:.0f} %) "
         f"| {base_cell} | ≥ 95 % |",
+        f"| withheld effect among the recommended causes | {among}/{nw} "
+        f"({100 * among / nw:.0f} %) | | |",
         f"| absolute held-out shrink, median | {100 * statistics.median(ours):.1f} % "
         f"| {100 * statistics.median(base):.1f} % | |",
         f"| absolute held-out shrink, minimum | {100 * min(ours):.1f} % "
@@ -234,8 +240,8 @@ def main() -> None:
     rows = []
     if args.generator == "dynamic":
         for seed in range(args.seeds):
-            for effect in DYNAMIC_EFFECTS:
-                if args.only and not any(o in effect for o in args.only):
+            for effect in (None, *DYNAMIC_EFFECTS):
+                if args.only and not any(o in (effect or "nothing") for o in args.only):
                     continue
                 row = dynamic_case(effect, seed, args.seconds)
                 rows.append(row)
@@ -259,8 +265,14 @@ def main() -> None:
                     "14.7 rpm and +200 kN. The two models differ in form (the dynamic one puts "
                     "the spline's lines at the sun's speed relative to the carrier and a 1p, "
                     "its coupling's 2p through uneven tooth loading), so every line carries "
-                    "model-form error besides the withheld effect. The baseline's line naming "
-                    "is not scored here.",
+                    "model-form error besides the withheld effect: the control row "
+                    "(nothing withheld) is that error alone. In particular the dynamic "
+                    "model's coupling 2p grows by 80 % from 0 to +200 kN where the "
+                    "quasi-static law (and Table 2) grow by 386 % (docs/simulator.md), so at "
+                    "the held-out point the simulation's 2p is 10x the 'measured' one (86 "
+                    "against 8.7 µm forward, measured 2026-12-16) whatever is withheld, and "
+                    "the training point (-200 kN, where both were calibrated) cannot show "
+                    "it. The baseline's line naming is not scored here.",
                     "",
                     *table,
                     "",
