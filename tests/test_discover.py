@@ -622,3 +622,47 @@ def test_the_phase_se_of_a_line_whose_frequency_was_estimated_counts_that_estima
     assert 0.65 < float(np.median(reported)) / scatter < 1.5
     # and it is the 2x of the bound, not the bound itself
     assert float(np.median(reported)) == pytest.approx(2 * SIGMA / math.sqrt(n), rel=0.1)
+
+
+def test_a_short_run_in_one_over_f_noise_judges_lines_near_0_hz_by_the_noise_there():
+    """20 s with 1/f noise: lines a few cells above 0 Hz (planet_1x_sideband at 4/T) were
+    judged against the quieter bins above them: 12 invented rows in 16 seeds, and the 1p's
+    SE a third of its scatter. The level there is now also extrapolated down from the
+    lowest symmetric bands: nothing invented, the 1p's SE matches its scatter."""
+    seconds, n_seeds = 20.0, 12
+    n = round(seconds * FS)
+    t = np.arange(n) / FS
+    w0 = 22.1 * RPM
+    theta = w0 * t
+    f = np.fft.rfftfreq(n, 1 / FS)
+    psd = 2e-11 / np.maximum(f, 1 / seconds) + 0.25e-12  # per axis, white σ² -> S = σ²
+
+    def noise(rng: np.random.Generator) -> np.ndarray:
+        spec = np.sqrt(n * psd / 2) * (
+            rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size)
+        )
+        spec[0] = 0
+        return np.fft.irfft(spec, n)
+
+    one_p = 10e-6 * np.exp(0.3j)
+    w = (
+        40e-6
+        + one_p * np.exp(1j * theta)
+        + 3e-6 * np.exp(-1.2j) * np.exp(-1j * theta)
+        + 6e-6 * np.exp(1j * (2 * theta + 1.0))
+        + 4e-6 * np.exp(1j * (SUN2 * theta - 2.0))
+        + 5e-6 * np.exp(-1j * (GRC.ring_teeth / GRC.planet_teeth * theta - 2.2))
+    )
+    errors, ses, invented = [], [], []
+    for seed in range(n_seeds):
+        rng = np.random.default_rng(400 + seed)
+        doc = discover(numpy_run(w + noise(rng) + 1j * noise(rng), w0)).to_dict()
+        for row in doc["terms"]:
+            if row["component"] == "carrier_1p":
+                errors.append(row["amplitude_m"] * np.exp(1j * row["phase_rad"]) - one_p)
+                ses.append(row["amplitude_se_m"])
+            elif row["component"] not in {"main_shaft_2p", "sun_2p", "planet_runout"}:
+                invented.append((seed, row["component"], row["frequency_hz"]))
+    assert not invented, invented
+    scatter = math.sqrt(float(np.mean(np.abs(errors) ** 2)) / 2)
+    assert 0.6 < float(np.median(ses)) / scatter < 1.6

@@ -62,6 +62,7 @@ class NoiseSpectrum:
         freqs = sfft.fftfreq(self.nfft, 1.0 / sample_rate_hz)
         self._usable = np.abs(freqs) > floor_hz
         self._floor_bin = math.floor(floor_hz / self.df)
+        self._tail: tuple[float, float] | None = None  # (level at min_line_hz, slope)
         # coarse levels for whitening a periodogram: medians of blocks of 2·BAND_CELLS
         order = np.argsort(freqs)
         width = max(round(2 * BAND_CELLS * self.cell_hz / self.df), 8)
@@ -94,7 +95,27 @@ class NoiseSpectrum:
         return (self._floor_bin + 1 + guard + MIN_SIDE) * self.df
 
     def level(self, frequency_hz: float) -> float:
-        """E|n|² per sample of the noise near the signed frequency (whirl direction)."""
+        """E|n|² per sample of the noise near the signed frequency (whirl direction).
+
+        Below :attr:`min_line_hz` no band is symmetric about f, and a one-sided
+        one judges a spectrum rising towards 0 Hz by its quieter upper bins: the
+        level is then also extrapolated down from the two lowest symmetric
+        bands as a power law (slope 0 to 2, so white noise stays flat), and the
+        larger of the two is taken.
+        """
+        out = self._band_level(frequency_hz)
+        m = self.min_line_hz
+        if 0 < abs(frequency_hz) < m and 2 * m < self.nfft * self.df / 2:
+            if self._tail is None:
+                lo = 0.5 * (self._band_level(m) + self._band_level(-m))
+                hi = 0.5 * (self._band_level(2 * m) + self._band_level(-2 * m))
+                slope = min(max(math.log2(lo / hi), 0.0), 2.0) if lo > 0 and hi > 0 else 0.0
+                self._tail = (lo, slope)
+            lo, slope = self._tail
+            out = max(out, lo * (m / abs(frequency_hz)) ** slope)
+        return out
+
+    def _band_level(self, frequency_hz: float) -> float:
         k = round(frequency_hz / self.df)
         band = max(round(BAND_CELLS * self.cell_hz / self.df), 8)
         guard = round(GUARD_CELLS * self.cell_hz / self.df)
