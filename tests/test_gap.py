@@ -455,3 +455,64 @@ def test_gap_report_section(tmp_path):
     assert '<section id="gap">' in html and "planet_runout" in html
     assert "held-out orbit before and after" in html
     assert "(measured) vs" in html and "(simulated)" in html
+
+
+def test_a_gain_within_noise_of_one_is_never_recommended():
+    """Found by an independent examiner (its generator, rewritten here): the simulation
+    lacks only the planet runout; in one noise seed of eight the recommendation added a
+    mis-sized 2p of gain 0.997 ± 0.003 (1.1 SE from 1), which the tie-break preferred for
+    the 0.002 µm of held-out gap it fitted from noise. A gain that stands fewer than
+    3 SE from 1 now changes nothing and is never recommended."""
+    fs, n, sigma = 100.0, 30000, 2e-6
+    ops = {"op1": (22.1, 325e3), "op2": (16.6, 200e3)}
+
+    def lines(op: str, sim: bool) -> dict[str, tuple[float, complex]]:
+        torque = ops[op][1]
+        out = {
+            "1p": (1.0, 10e-6 * np.exp(0.3j)),
+            "runout": (-1.0, 3e-6 * np.exp(-1.2j)),
+            "2p": (2.0, 6e-6 * (torque / 325e3) * np.exp(1.0j)),
+            "sun": (SUN_2P, 4e-6 * np.exp(-2.0j)),
+            "planet_b": (-R_P, 5e-6 * np.exp(2.2j)),
+            "planet_f": (R_P, 1.5e-6 * np.exp(-0.7j)),
+            "mesh": (99.0, 1.0e-6 * np.exp(0.7j)),
+        }
+        if sim:
+            out.pop("planet_b")
+            out.pop("planet_f")
+        return out
+
+    def make(op: str, sim: bool, seed: int) -> Run:
+        rng = np.random.default_rng(seed)
+        w0 = ops[op][0] * RPM
+        theta = w0 * np.arange(n) / fs
+        w = 40e-6 + 10e-6j + sum(p * np.exp(1j * q * theta) for q, p in lines(op, sim).values())
+        return Run(
+            GRC,
+            fs,
+            {
+                "/sun/z": w.real + sigma * rng.standard_normal(n),
+                "/sun/y": w.imag + sigma * rng.standard_normal(n),
+                "/speed/main_shaft": np.array(w0),
+                "/loads/torque": np.full(n, ops[op][1]),
+            },
+            source="simulated" if sim else "measured",
+            non_torque_load_kN=0.0,
+            test_case=op,
+            name=f"{'sim' if sim else 'meas'}_{op}",
+        )
+
+    seed = 1  # the examiner's failing seed: run ids 1000·seed + 10·op + sim
+    runs = {
+        (op, sim): make(op, sim, 1000 * seed + 10 * i + sim)
+        for i, op in enumerate(ops)
+        for sim in (0, 1)
+    }
+    result = gap(
+        runs[("op1", 0)], runs[("op1", 1)], heldout=[(runs[("op2", 0)], runs[("op2", 1)])]
+    )
+    doc = result.to_dict()
+    assert doc["recommended"] == ["planet_runout"], doc["recommended"]
+    # the planet runout's 5.2 µm held-out gap closes to the noise floor
+    assert doc["gap"]["heldout_before_m"] == pytest.approx(math.hypot(5e-6, 1.5e-6), rel=0.02)
+    assert doc["gap"]["heldout_after_m"] < 3 * doc["gap"]["noise_floor_m"]

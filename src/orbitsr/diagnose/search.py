@@ -31,7 +31,7 @@ __all__ = ["MIN_GAIN", "ModelFit", "Ranking", "Search", "rank"]
 
 MIN_GAIN = 6.0  # score units: BIC's "strong evidence"
 TIE = 2.0  # score units within which two models are equally supported
-MIN_Z = 3.0  # a missing effect's parameters must stand this many SE clear of zero
+MIN_Z = 3.0  # a missing effect's parameters (a gain's, from 1) must stand this many SE clear
 VAR_FLOOR = 1e-18  # (1 nm)²: a noise-free simulation still has rounding
 
 
@@ -345,9 +345,16 @@ class Search:
 
     # -- physics checks ----------------------------------------------------
     def _flags(self, fit: ModelFit) -> list[str]:
-        """Reasons a model's missing effects are not physics (empty: none)."""
+        """Reasons a model's causes are not physics, or change nothing (empty: none)."""
         out = []
         for cause in fit.causes:
+            if cause.kind == "parameter_error":
+                # a gain within noise of 1 changes nothing: recommending it would be
+                # rewarding a parameter for the noise it happens to fit
+                z = self._z(fit, cause)
+                if z < MIN_Z:
+                    out.append(f"{cause.effect}'s gain stands only {z:.1f} standard errors from 1")
+                continue
             if cause.kind != "missing_effect":
                 continue
             z = self._z(fit, cause)
