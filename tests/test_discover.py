@@ -666,3 +666,23 @@ def test_a_short_run_in_one_over_f_noise_judges_lines_near_0_hz_by_the_noise_the
     assert not invented, invented
     scatter = math.sqrt(float(np.mean(np.abs(errors) ** 2)) / 2)
     assert 0.6 < float(np.median(ses)) / scatter < 1.6
+
+
+def test_the_largest_of_every_cell_searched_is_tested_as_such():
+    """White noise and one 10 µm 1p: an 'unexplained' line is the largest of the ~fs·T
+    cells searched, so its test holds the false-alarm probability over all of them
+    (Bonferroni). Against one cell's 10⁻⁶, 1 run in 100 (seed 10015, an independent
+    examiner's) showed a 55 nm line at 40.08 Hz, 4.8 SE; none of these ten may."""
+    n = round(T_RUN * FS)
+    t = np.arange(n) / FS
+    w0 = 22.1 * RPM
+    w = 10e-6 * np.exp(1j * (w0 * t + 0.3))
+    for seed in range(10010, 10020):
+        rng = np.random.default_rng(seed)
+        noisy = (
+            w.real
+            + SIGMA * rng.standard_normal(n)
+            + 1j * (w.imag + SIGMA * rng.standard_normal(n))
+        )
+        doc = discover(numpy_run(noisy, w0)).to_dict()
+        assert [r["component"] for r in doc["terms"]] == ["carrier_1p"], (seed, doc["terms"])

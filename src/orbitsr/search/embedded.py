@@ -21,7 +21,8 @@ It decides which terms are present rather than fitting all of them:
    in time (Hz) and, when the speed varies, in carrier angle (orders), gives a
    peak in each; each is refined by least squares over half a resolution
    cell and the one that explains more is the candidate. It is kept, labelled
-   ``unexplained``, if it passes the same test, lies at least
+   ``unexplained``, if it passes the same test at the false-alarm level over
+   every cell searched (Bonferroni: it is the largest of them), lies at least
    ``MIN_SEP_CYCLES``/T from every library line and every other such line,
    leaves the Gram matrix well conditioned and is no larger than the orbit.
 4. σ is estimated again from the final model (with the unexplained lines),
@@ -115,6 +116,11 @@ class EmbeddedSearch(SearchBackend):
             return cache[term]
 
         return thr
+
+    def _look_elsewhere(self, cells: float) -> float:
+        """How much larger the ΔRSS of the largest of ``cells`` null lines must be."""
+        one = float(stats.chi2.isf(self.significance, 4))
+        return float(stats.chi2.isf(self.significance / max(cells, 1.0), 4)) / one
 
     def _large(self, coef: np.ndarray, slot: int) -> bool:
         fwd, bwd = coef[1 + 2 * slot], coef[2 + 2 * slot]
@@ -211,6 +217,10 @@ class EmbeddedSearch(SearchBackend):
         extra: list[Term] = []
         tried: list[float] = []  # Hz: library lines tried, peaks refused
         varying = _speed_varies(data) and revs > 0
+        # the candidate is the largest of ~fs·T resolution cells (per domain searched),
+        # so its test holds the false-alarm probability over all of them (Bonferroni)
+        cells = fs * duration * (2 if varying else 1)
+        look_elsewhere = self._look_elsewhere(cells)
         for _ in range(2 * self.max_unexplained + 2):
             if len(extra) >= self.max_unexplained:
                 break
@@ -250,7 +260,10 @@ class EmbeddedSearch(SearchBackend):
             rss, coef, cond = aug.trial(cand)
             amp = float(np.abs(coef).max())
             base_rss = aug.base_fit().rss
-            if base_rss - rss <= thr(cand) or amp < self.min_amplitude_m:
+            need = thr(cand)
+            if cand.component == "unexplained":  # the largest of every cell searched
+                need *= look_elsewhere
+            if base_rss - rss <= need or amp < self.min_amplitude_m:
                 break  # the largest residual line is noise: nothing more to find
             f = seen(cand)
             is_extra = cand.component == "unexplained"
