@@ -462,7 +462,7 @@ def test_a_gain_within_noise_of_one_is_never_recommended():
     lacks only the planet runout; in one noise seed of eight the recommendation added a
     mis-sized 2p of gain 0.997 ± 0.003 (1.1 SE from 1), which the tie-break preferred for
     the 0.002 µm of held-out gap it fitted from noise. A gain that stands fewer than
-    3 SE from 1 now changes nothing and is never recommended."""
+    2 SE from 1 now changes nothing and is never recommended."""
     fs, n, sigma = 100.0, 30000, 2e-6
     ops = {"op1": (22.1, 325e3), "op2": (16.6, 200e3)}
 

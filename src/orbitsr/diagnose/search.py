@@ -31,7 +31,10 @@ __all__ = ["MIN_GAIN", "ModelFit", "Ranking", "Search", "rank"]
 
 MIN_GAIN = 6.0  # score units: BIC's "strong evidence"
 TIE = 2.0  # score units within which two models are equally supported
-MIN_Z = 3.0  # a missing effect's parameters (a gain's, from 1) must stand this many SE clear
+MIN_Z = 3.0  # a missing effect's parameters must stand this many SE clear of zero
+# a mis-sized effect's gain this many from 1: an effect the model already has needs
+# less evidence to be resized than an absent one to be added
+MIN_Z_GAIN = 2.0
 VAR_FLOOR = 1e-18  # (1 nm)²: a noise-free simulation still has rounding
 
 
@@ -352,7 +355,7 @@ class Search:
                 # a gain within noise of 1 changes nothing: recommending it would be
                 # rewarding a parameter for the noise it happens to fit
                 z = self._z(fit, cause)
-                if z < MIN_Z:
+                if z < MIN_Z_GAIN:
                     out.append(f"{cause.effect}'s gain stands only {z:.1f} standard errors from 1")
                 continue
             if cause.kind != "missing_effect":
