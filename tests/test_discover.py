@@ -686,3 +686,27 @@ def test_the_largest_of_every_cell_searched_is_tested_as_such():
         )
         doc = discover(numpy_run(noisy, w0)).to_dict()
         assert [r["component"] for r in doc["terms"]] == ["carrier_1p"], (seed, doc["terms"])
+
+
+def test_a_backward_whirl_has_its_own_standard_errors():
+    """A backward-only line (planet runout seen backward, 5 µm): its amplitude SE is the
+    Cramér-Rao bound σ/√N and its phase SE that over |B| (the forward phase SE of a
+    line with no forward part says nothing about it)."""
+    rng = np.random.default_rng(21)
+    n = round(T_RUN * FS)
+    t = np.arange(n) / FS
+    w0 = 22.1 * RPM
+    back = 5e-6 * np.exp(0.9j)
+    w = 20e-6 * np.exp(1j * w0 * t) + back * np.exp(
+        -1j * (GRC.ring_teeth / GRC.planet_teeth) * w0 * t
+    )
+    w = w + SIGMA * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
+    doc = discover(numpy_run(w, w0)).to_dict()
+    row = next(r for r in doc["terms"] if r["component"] == "planet_runout")
+    crb = SIGMA / math.sqrt(n)
+    assert row["backward_amplitude_se_m"] == pytest.approx(crb, rel=0.05)
+    assert row["backward_phase_se_rad"] == pytest.approx(crb / abs(back), rel=0.05)
+    assert abs(row["backward_amplitude_m"] - abs(back)) < 4 * row["backward_amplitude_se_m"]
+    # backward_phase_rad is the angle of the backward phasor B
+    miss = math.remainder(row["backward_phase_rad"] - float(np.angle(back)), 2 * math.pi)
+    assert abs(miss) < 4 * row["backward_phase_se_rad"]

@@ -146,6 +146,8 @@ class Discovery:
                 "phase_se_rad": s.phase_se,
                 "backward_amplitude_m": abs(s.backward),
                 "backward_phase_rad": float(np.angle(s.backward)),
+                "backward_amplitude_se_m": s.backward_se,
+                "backward_phase_se_rad": s.backward_phase_se,
                 "r2_drop": self.r2_drop[k],
             }
             row.update(term_labels(term, pairs[k], kin))

@@ -134,7 +134,7 @@ def paper_parameters(
         if stats is not None:
             k, col = where[(comp, 1 if whirl[comp] == "forward" else -1)]
             s = stats[k]
-            ses[amp] = s.forward_se / scale
+            ses[amp] = (s.forward_se if col == 0 else s.backward_se) / scale
             ses[phase] = s.phase_se if col == 0 else s.backward_phase_se
     if ("planet_runout", 1) in where or ("planet_runout", -1) in where:
         fwd = _coef(model, where, "planet_runout", 1)

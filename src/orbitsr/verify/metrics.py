@@ -73,9 +73,10 @@ class TermStats:
 
     forward: complex
     backward: complex
-    forward_se: float  # standard error of |F| (and of |B|), m
+    forward_se: float  # standard error of |F|, m
     phase_se: float  # standard error of arg F, rad
     backward_phase_se: float
+    backward_se: float = math.nan  # standard error of |B|, m
 
 
 # A term's own noise level replaces the white variance only when the two differ by
@@ -123,6 +124,7 @@ def term_stats(
                 forward_se=se_f,
                 phase_se=turn * se_f / abs(f) if abs(f) > 0 else float("inf"),
                 backward_phase_se=turn * se_b / abs(b) if abs(b) > 0 else float("inf"),
+                backward_se=se_b,
             )
         )
     return out
