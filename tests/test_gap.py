@@ -457,12 +457,11 @@ def test_gap_report_section(tmp_path):
     assert "(measured) vs" in html and "(simulated)" in html
 
 
-def test_a_gain_within_noise_of_one_is_never_recommended():
-    """Found by an independent examiner (its generator, rewritten here): the simulation
-    lacks only the planet runout; in one noise seed of eight the recommendation added a
-    mis-sized 2p of gain 0.997 ± 0.003 (1.1 SE from 1), which the tie-break preferred for
-    the 0.002 µm of held-out gap it fitted from noise. A gain that stands fewer than
-    2 SE from 1 now changes nothing and is never recommended."""
+def two_point_runs(scenario: str, seed: int) -> dict[tuple[str, int], Run]:
+    """An independent examiner's pairs (rewritten here): measured and simulated runs at
+    22.1 rpm / 325 kN·m (op1) and 16.6 rpm / 200 kN·m (op2), σ = 2 µm. The simulation
+    lacks the planet runout (``missing_planet``) or has the sun 2p 30 % too small
+    (``small_sun2p``: the same size at both points, so missing and mis-sized fit alike)."""
     fs, n, sigma = 100.0, 30000, 2e-6
     ops = {"op1": (22.1, 325e3), "op2": (16.6, 200e3)}
 
@@ -477,13 +476,15 @@ def test_a_gain_within_noise_of_one_is_never_recommended():
             "planet_f": (R_P, 1.5e-6 * np.exp(-0.7j)),
             "mesh": (99.0, 1.0e-6 * np.exp(0.7j)),
         }
-        if sim:
+        if sim and scenario == "missing_planet":
             out.pop("planet_b")
             out.pop("planet_f")
+        elif sim and scenario == "small_sun2p":
+            out["sun"] = (SUN_2P, 0.7 * out["sun"][1])
         return out
 
-    def make(op: str, sim: bool, seed: int) -> Run:
-        rng = np.random.default_rng(seed)
+    def make(op: str, sim: bool, run_seed: int) -> Run:
+        rng = np.random.default_rng(run_seed)
         w0 = ops[op][0] * RPM
         theta = w0 * np.arange(n) / fs
         w = 40e-6 + 10e-6j + sum(p * np.exp(1j * q * theta) for q, p in lines(op, sim).values())
@@ -502,17 +503,46 @@ def test_a_gain_within_noise_of_one_is_never_recommended():
             name=f"{'sim' if sim else 'meas'}_{op}",
         )
 
-    seed = 1  # the examiner's failing seed: run ids 1000·seed + 10·op + sim
-    runs = {
-        (op, sim): make(op, sim, 1000 * seed + 10 * i + sim)
+    # the examiner's run ids: 1000·seed + 10·op + sim
+    return {
+        (op, sim): make(op, bool(sim), 1000 * seed + 10 * i + sim)
         for i, op in enumerate(ops)
         for sim in (0, 1)
     }
-    result = gap(
-        runs[("op1", 0)], runs[("op1", 1)], heldout=[(runs[("op2", 0)], runs[("op2", 1)])]
-    )
-    doc = result.to_dict()
+
+
+def two_point_gap(scenario: str, seed: int) -> dict:
+    runs = two_point_runs(scenario, seed)
+    held = [(runs[("op2", 0)], runs[("op2", 1)])]
+    return gap(runs[("op1", 0)], runs[("op1", 1)], heldout=held).to_dict()
+
+
+def test_a_gain_within_noise_of_one_is_never_recommended():
+    """Found by an independent examiner: the simulation lacks only the planet runout; in
+    one noise seed of eight (seed 1) the recommendation added a mis-sized 2p of gain
+    0.997 ± 0.003 (1.1 SE from 1), which the tie-break preferred for the 0.002 µm of
+    held-out gap it fitted from noise. A gain that stands fewer than 2 SE from 1 now
+    changes nothing and is never recommended."""
+    doc = two_point_gap("missing_planet", seed=1)
     assert doc["recommended"] == ["planet_runout"], doc["recommended"]
     # the planet runout's 5.2 µm held-out gap closes to the noise floor
     assert doc["gap"]["heldout_before_m"] == pytest.approx(math.hypot(5e-6, 1.5e-6), rel=0.02)
+    assert doc["gap"]["heldout_after_m"] < 3 * doc["gap"]["noise_floor_m"]
+    planet = next(c for c in doc["causes"] if c["recommended"])
+    assert planet["other_kind_fits"] is None  # the model has no planet runout to resize
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_missing_or_mis_sized_is_said_to_be_undecided_when_the_runs_cannot_tell(seed):
+    """The sun 2p 30 % too small at both points: 'missing' and 'mis-sized' fit alike and
+    noise chose between them unannounced (seeds 0 and 1 chose differently). The
+    effect and the shrink are right either way; now the other kind is named, with the
+    run that would separate them."""
+    doc = two_point_gap("small_sun2p", seed)
+    assert doc["recommended"] == ["sun_spline_coupling"], doc["recommended"]
+    sun = next(c for c in doc["causes"] if c["recommended"])
+    assert {sun["kind"], sun["other_kind_fits"]} == {"missing_effect", "parameter_error"}
+    assert any("missing or mis-sized sun_spline_coupling" in s for s in sun["separated_by"])
+    # the held-out gap: 1.2 µm (30 % of 4 µm) closes to the noise floor
+    assert doc["gap"]["heldout_before_m"] == pytest.approx(1.2e-6, rel=0.05)
     assert doc["gap"]["heldout_after_m"] < 3 * doc["gap"]["noise_floor_m"]

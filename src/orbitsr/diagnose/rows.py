@@ -191,4 +191,27 @@ def cause_rows(
         ]
         r["indistinguishable_from"] = [o["effect"] for o, _ in twins]
         r["separated_by"] = [_separating_run(c, oc) for _, oc in twins]
+        # the same effect missing and mis-sized, equally supported: the runs cannot say
+        # whether the model lacks it or has it at the wrong size
+        other = next(
+            (
+                o
+                for o, _ in entries
+                if o["effect"] == r["effect"]
+                and {o["kind"], r["kind"]} == {"missing_effect", "parameter_error"}
+                and o["physical"]
+                and r["physical"]
+                and abs(o["score"] - r["score"]) < INDISTINGUISHABLE
+                and min(o["evidence"], r["evidence"]) > 0
+            ),
+            None,
+        )
+        r["other_kind_fits"] = None if other is None else other["kind"]
+        if other is not None:
+            lo, hi = sorted((r["score"], other["score"]))
+            r["separated_by"].append(
+                f"missing or mis-sized {r['effect']}: these runs score both alike "
+                f"({lo:.1f} and {hi:.1f}); a run at another speed or load, where the "
+                "model's own line and a missing one would change differently, separates them"
+            )
     return [r for r, _ in entries]
