@@ -127,7 +127,7 @@ def test_an_empty_base_takes_its_first_line(data: Data) -> None:
 def test_the_column_cache_keeps_to_its_budget_and_changes_no_number(data: Data) -> None:
     terms = [*LINES, *OTHERS]
     uncached = design(terms, data.theta_c, data.t)
-    tight = Data(data.w, data.theta_c, data.t, ColumnCache(data.theta_c, data.t, 2 * N * 16))
+    tight = Data(data.w, data.theta_c, data.t, ColumnCache(2 * N * 16))
     roomy = Data(data.w, data.theta_c, data.t)
     for d in (tight, roomy):
         np.testing.assert_array_equal(d.design(terms), uncached)

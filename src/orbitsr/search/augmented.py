@@ -40,12 +40,8 @@ class Augmented:
         # Gram column of each forward column: term k at 1 + 2k, drift after, added after that
         self._pairs = [1 + 2 * j for j in range(k)]
         self._drift_cols = list(range(1 + 2 * k, 1 + 2 * k + gram.drift))
-        self._e = [self._column(term) for term in self.base]
+        self._e = [data.column(term) for term in self.base]
         self._d = drift_basis(data.t, gram.drift, data.span)
-
-    def _column(self, term: Term) -> np.ndarray:
-        col = self.data.columns.column(term)
-        return forward_column(term, self.data.theta_c, self.data.t) if col is None else col
 
     def _system(self, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The Gram matrix and projection with the column pair (e, ē) appended."""
@@ -88,7 +84,7 @@ class Augmented:
 
     def add(self, term: Term) -> None:
         """Make ``term`` part of the base."""
-        e = self._column(term)
+        e = self.data.column(term)
         self.g, self.b = self._system(e)
         self._pairs.append(self.g.shape[0] - 2)
         self._e.append(e)

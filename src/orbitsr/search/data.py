@@ -39,11 +39,7 @@ class ColumnCache:
     asked for here: they would fill the budget with columns used once.
     """
 
-    def __init__(
-        self, theta_c: np.ndarray, t: np.ndarray, budget_bytes: int = CACHE_BYTES
-    ) -> None:
-        self.theta_c = theta_c
-        self.t = t
+    def __init__(self, budget_bytes: int = CACHE_BYTES) -> None:
         self.budget_bytes = budget_bytes
         self.nbytes = 0
         self._store: dict[tuple[Term, int], tuple[Term, np.ndarray]] = {}
@@ -54,16 +50,19 @@ class ColumnCache:
         # a slope term's envelope is not part of its equality: tell envelopes apart
         return term, 0 if term.envelope is None else id(term.envelope)
 
-    def column(self, term: Term) -> np.ndarray | None:
-        """The whole forward column of ``term``, or None past the budget."""
+    def get(self, term: Term, theta_c: np.ndarray, t: np.ndarray) -> np.ndarray | None:
+        """The whole forward column of ``term`` at these samples, or None past the budget.
+
+        One cache serves one set of samples (:class:`Data` and its :meth:`Data.with_w`).
+        """
         key = self.key(term)
         hit = self._store.get(key)
         if hit is not None:
             return hit[1]
-        need = self.t.size * 16
+        need = t.size * 16
         if self.nbytes + need > self.budget_bytes:
             return None
-        col = forward_column(term, self.theta_c, self.t)
+        col = forward_column(term, theta_c, t)
         self._store[key] = (term, col)  # the term held too, so its envelope's id stays unique
         self.nbytes += need
         return col
@@ -89,11 +88,12 @@ class Data:
     w: np.ndarray
     theta_c: np.ndarray
     t: np.ndarray
-    columns: ColumnCache = field(default=None, compare=False, repr=False)  # type: ignore[assignment]
+    columns: ColumnCache = field(default_factory=ColumnCache, compare=False, repr=False)
 
-    def __post_init__(self) -> None:
-        if self.columns is None:
-            object.__setattr__(self, "columns", ColumnCache(self.theta_c, self.t))
+    def column(self, term: Term) -> np.ndarray:
+        """The forward column of ``term`` at every sample: cached, or computed past the budget."""
+        col = self.columns.get(term, self.theta_c, self.t)
+        return forward_column(term, self.theta_c, self.t) if col is None else col
 
     def with_w(self, w: np.ndarray) -> Data:
         """Other displacements at the same samples (the column cache shared)."""
@@ -116,7 +116,7 @@ class Data:
         phi = np.empty((stop - start, 1 + 2 * len(terms) + drift), complex, order="F")
         phi[:, 0] = 1.0
         for k, term in enumerate(terms):
-            col = self.columns.column(term) if cache else None
+            col = self.columns.get(term, self.theta_c, self.t) if cache else None
             phi[:, 1 + 2 * k] = forward_column(term, theta, t) if col is None else col[start:stop]
             np.conjugate(phi[:, 1 + 2 * k], out=phi[:, 2 + 2 * k])
         if drift:
