@@ -302,35 +302,31 @@ def orbit_data(run: Run, kin: Kinematics) -> Data:
     return Data(w=w, theta_c=kin.carrier_angle[valid], t=run.time[valid])
 
 
-def _without_drift(data: Data, model: Fit) -> tuple[Data, Fit]:
-    """The data with the model's slow drift taken out, and the model without it.
+def _without_drift(outcome: SearchOutcome, data: Data) -> tuple[Data, Fit, Gram]:
+    """The data with the selected model's slow drift taken out, the model without it,
+    and the Gram matrix of its terms there (ablation and build-up refit from it).
 
     By the normal equations, the lines fitted beside a drift are exactly the
     least-squares lines of the detrended data, so every later step (R²,
-    ablation, Eqs. 4-5) sees the orbit and not the baseline.
+    ablation, Eqs. 4-5) sees the orbit and not the baseline. The Gram matrix
+    comes from the search's own when it has one (by algebra, no pass).
     """
-    if not model.drift.size:
-        return data, model
-    w = data.w - model.drift_at(data.t)
-    return data.with_w(w), replace(model, drift=np.zeros(0, complex))
+    model, gram = outcome.selected, outcome.gram
+    selected = replace(model, drift=np.zeros(0, complex))
+    if gram is not None and gram.drift_order >= model.drift.size:
+        flat = gram.detrended(model.drift)
+        return flat.data, selected, flat.restrict(selected.terms)
+    if model.drift.size:
+        data = data.with_w(data.w - model.drift_at(data.t))
+    return data, selected, Gram(data, selected.terms)
 
 
-def _noise_level(data: Data, model: Fit, kin: Kinematics) -> Callable[[Term], float]:
-    """E|n|² of the final residual near each term's frequency (coloured-noise SEs)."""
+def _noise_level(data: Data, res: np.ndarray, kin: Kinematics) -> Callable[[Term], float]:
+    """E|n|² of the final residual ``res`` near each term's frequency (coloured-noise SEs)."""
     fs = kin.sample_rate_hz
     floor = DRIFT_CYCLES / (data.span[1] - data.span[0] + 1.0 / fs)
-    spec = NoiseSpectrum(data, residual(data, model), fs, floor)
+    spec = NoiseSpectrum(data, res, fs, floor)
     return lambda term: spec.whirl_level(term.frequency_hz(kin))
-
-
-def _selected_gram(outcome: SearchOutcome, data: Data, selected: Fit) -> Gram:
-    """The Gram matrix of the selected terms on the detrended data.
-
-    From the search's own when it has one (by algebra, no pass), else one pass.
-    """
-    if outcome.gram is None or outcome.gram.drift_order < outcome.selected.drift.size:
-        return Gram(data, selected.terms)
-    return outcome.gram.detrended(outcome.selected.drift).restrict(selected.terms)
 
 
 def _candidates(
@@ -453,12 +449,12 @@ def discover(
     )
     outcome = backend.search(problem)
     notes.extend(outcome.notes)
-    data, selected = _without_drift(data, outcome.selected)
+    data, selected, gram = _without_drift(outcome, data)
     drift = outcome.selected if outcome.selected.drift.size else None
     tss = total_sum_of_squares(data)
     front = ParetoFront(outcome.models, kin, tss)
-    stats = term_stats(selected, outcome.noise_var, data, _noise_level(data, selected, kin))
-    gram = _selected_gram(outcome, data, selected)  # ablation and build-up refit from it
+    res = residual(data, selected)  # one pass: the SEs' noise levels and R²
+    stats = term_stats(selected, outcome.noise_var, data, _noise_level(data, res, kin))
     drops = ablation(data, selected, gram)
     order = sorted(range(len(selected.terms)), key=lambda k: -drops[k])
     analytic = check_analytic(selected, kin, data, front, stats)
@@ -470,7 +466,7 @@ def discover(
         kinematics=kin,
         front=front,
         selected=selected,
-        goodness=goodness(data, selected),
+        goodness=goodness(data, selected, res),
         stats=stats,
         r2_drop=drops,
         buildup_order=order,

@@ -32,9 +32,9 @@ def total_sum_of_squares(data: Data) -> float:
     return _tss(data.w.real) + _tss(data.w.imag)
 
 
-def goodness(data: Data, model: Fit) -> Goodness:
-    """R² of ``model`` on ``data``."""
-    r = residual(data, model)
+def goodness(data: Data, model: Fit, res: np.ndarray | None = None) -> Goodness:
+    """R² of ``model`` on ``data`` (``res``: its residual there, if already computed)."""
+    r = residual(data, model) if res is None else res
     tz, ty = _tss(data.w.real), _tss(data.w.imag)
     sz, sy = float(np.sum(r.real**2)), float(np.sum(r.imag**2))
     joint = 1.0 - (sz + sy) / (tz + ty) if tz + ty > 0 else float("nan")
