@@ -62,7 +62,7 @@ class NoiseSpectrum:
         freqs = sfft.fftfreq(self.nfft, 1.0 / sample_rate_hz)
         self._usable = np.abs(freqs) > floor_hz
         self._floor_bin = math.floor(floor_hz / self.df)
-        self._tail: tuple[float, float] | None = None  # (level at min_line_hz, slope)
+        self._tail = self._red_tail()  # (level at min_line_hz, slope) below it, or None
         # coarse levels for whitening a periodogram: medians of blocks of 2·BAND_CELLS
         order = np.argsort(freqs)
         width = max(round(2 * BAND_CELLS * self.cell_hz / self.df), 8)
@@ -105,15 +105,20 @@ class NoiseSpectrum:
         """
         out = self._band_level(frequency_hz)
         m = self.min_line_hz
-        if 0 < abs(frequency_hz) < m and 2 * m < self.nfft * self.df / 2:
-            if self._tail is None:
-                lo = 0.5 * (self._band_level(m) + self._band_level(-m))
-                hi = 0.5 * (self._band_level(2 * m) + self._band_level(-2 * m))
-                slope = min(max(math.log2(lo / hi), 0.0), 2.0) if lo > 0 and hi > 0 else 0.0
-                self._tail = (lo, slope)
+        if self._tail is not None and 0 < abs(frequency_hz) < m:
             lo, slope = self._tail
             out = max(out, lo * (m / abs(frequency_hz)) ** slope)
         return out
+
+    def _red_tail(self) -> tuple[float, float] | None:
+        """Level at :attr:`min_line_hz` and the power-law slope down to it from 2×."""
+        m = self.min_line_hz
+        if 2 * m >= self.nfft * self.df / 2:
+            return None
+        lo = 0.5 * (self._band_level(m) + self._band_level(-m))
+        hi = 0.5 * (self._band_level(2 * m) + self._band_level(-2 * m))
+        slope = min(max(math.log2(lo / hi), 0.0), 2.0) if lo > 0 and hi > 0 else 0.0
+        return lo, slope
 
     def _band_level(self, frequency_hz: float) -> float:
         k = round(frequency_hz / self.df)
