@@ -74,12 +74,13 @@ def spread(times: list[float], baseline: list[float]) -> str:
 def peak_memory(path: Path) -> dict[str, int]:
     """Peak traced bytes of open_run + discover, of the chunked pass, and the run's arrays."""
     out = {}
-    for name, job in (("discover", lambda: discover(open_run(path))), ("chunked", None)):
+    jobs = {
+        "discover": lambda: discover(open_run(path)),
+        "chunked": lambda: chunked_baseline(path),
+    }
+    for name, job in jobs.items():
         tracemalloc.start()
-        if job is None:
-            chunked_baseline(path)
-        else:
-            job()
+        job()
         out[name] = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
     run = open_run(path)

@@ -261,27 +261,19 @@ def write_report(
     Path
         The report written (``folder/index.html`` links it).
     """
-    if name is None:
-        name = report_name(
-            discovery=discovery,
-            loadshare=loadshare,
-            comparison=comparison,
-            gap=gap,
-            batch=batch,
-            laws=laws,
-        )
-    if not re.fullmatch(r"[A-Za-z0-9_-]+", name) or name == "index":
-        raise ValueError(f"report name {name!r}: use letters, digits, - and _, not 'index'")
-    inputs = ReportInputs(
-        run=run,
+    parts: dict[str, Any] = dict(
         discovery=discovery,
         loadshare=loadshare,
         comparison=comparison,
         gap=gap,
         batch=batch,
         laws=laws,
-        provenance=provenance(run, discovery, command, seed),
     )
+    if name is None:
+        name = report_name(**parts)
+    if not re.fullmatch(r"[A-Za-z0-9_-]+", name) or name == "index":
+        raise ValueError(f"report name {name!r}: use letters, digits, - and _, not 'index'")
+    inputs = ReportInputs(run=run, provenance=provenance(run, discovery, command, seed), **parts)
     html = render_report(inputs, kind=name)
     target = Path(folder) / f"{name}.html"
     write_text_atomic(target, html)
