@@ -30,7 +30,7 @@ from orbitsr.pareto import ParetoFront, expression
 from orbitsr.run import Run
 from orbitsr.search import get_engine
 from orbitsr.search.base import SearchBackend, SearchOutcome, SearchProblem
-from orbitsr.search.embedded import DRIFT_CYCLES
+from orbitsr.search.embedded import drift_floor_hz
 from orbitsr.search.linear import Data, Fit, Gram, residual
 from orbitsr.search.noise import NoiseSpectrum
 from orbitsr.threads import one_blas_thread
@@ -324,8 +324,7 @@ def _without_drift(outcome: SearchOutcome, data: Data) -> tuple[Data, Fit, Gram]
 def _noise_level(data: Data, res: np.ndarray, kin: Kinematics) -> Callable[[Term], float]:
     """E|n|² of the final residual ``res`` near each term's frequency (coloured-noise SEs)."""
     fs = kin.sample_rate_hz
-    floor = DRIFT_CYCLES / (data.span[1] - data.span[0] + 1.0 / fs)
-    spec = NoiseSpectrum(data, res, fs, floor)
+    spec = NoiseSpectrum(data, res, fs, drift_floor_hz(data, fs))
     return lambda term: spec.whirl_level(term.frequency_hz(kin))
 
 

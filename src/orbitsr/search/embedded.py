@@ -51,7 +51,7 @@ from orbitsr.search.noise import NoiseSpectrum
 
 Threshold = Callable[[Term], float]  # a term's ΔRSS test
 
-__all__ = ["COND_MAX", "DRIFT_CYCLES", "MIN_SEP_CYCLES", "EmbeddedSearch"]
+__all__ = ["COND_MAX", "DRIFT_CYCLES", "MIN_SEP_CYCLES", "EmbeddedSearch", "drift_floor_hz"]
 
 logger = logging.getLogger(__name__)
 
@@ -63,6 +63,11 @@ MIN_SEP_CYCLES = 1.5
 # A model whose unit-diagonal Gram matrix has a larger condition number is
 # refused: well-separated lines give < 10, cancelling near-duplicates 10⁶ and up.
 COND_MAX = 1e3
+
+
+def drift_floor_hz(data: Data, sample_rate_hz: float) -> float:
+    """DRIFT_CYCLES/T: the frequency at and below which everything is drift, Hz."""
+    return DRIFT_CYCLES / (data.span[1] - data.span[0] + 1.0 / sample_rate_hz)
 
 
 def _order_term(order: float) -> Term:
@@ -316,7 +321,7 @@ class EmbeddedSearch(SearchBackend):
         gram = Gram(data, terms, cap)
         path, rss = self._greedy(gram, problem.max_terms)
         fs = problem.kin.sample_rate_hz
-        floor = DRIFT_CYCLES / (data.span[1] - data.span[0] + 1.0 / fs)
+        floor = drift_floor_hz(data, fs)
         spec = NoiseSpectrum(data, residual(data, gram.fit(path[-1])), fs, floor)
         thr = self._tester(spec, problem)
         chosen = self._select(gram, path, rss, thr)
