@@ -7,6 +7,9 @@ not share.  Nothing here is a sum of fixed-amplitude phasors: at every sample th
 sun's quasi-static equilibrium is solved, and every line in the orbit is whatever that
 solution makes of the geometric errors and forces fed into it.
 
+Run ``python tests/independent/forcegen.py --out DIR`` (all cases, seed 0, 9 points, 300 s
+at 100 Hz; about 1 GB) or call :func:`make_suite` / :func:`make_case`.
+
 Physics (GRC 750 kW planetary stage: sun 21 / planet 39 / ring 99, 3 planets at 0/120/240°
 measured from the +Y probe axis towards +Z, α = 20°, module 10 mm, helix 7.5°)
 ----------------------------------------------------------------------------------------
@@ -21,7 +24,8 @@ Unknowns per sample: u (2) and the sun's tangential wind-up q (1).  Mesh i (effe
 series sun-mesh + planet-bearing + ring-mesh stiffness k_i) has compression
 δ_i = n_i·u + q + e_i, force F_i = k_i·δ_i, with n_i the sun-planet line of action.
 Equilibrium:  Σ F_i n_i + k_s (u + d) = f   and   Σ F_i = W = T / (5.714 · r_b),
-a 3×3 linear system per sample (solved in closed form, vectorised).  k_s is the sun spline's
+a 3×3 linear system per sample (solved in closed form, vectorised).  k_s (4.5e8 N/m, against
+k ≈ 1.2e9 N/m per mesh at rated torque) is the sun spline's
 radial stiffness pulling the sun towards the housing-fixed intermediate-shaft axis, which
 is why the float is imperfect and a pinhole error changes the load share.
 The mesh stiffness stiffens with load, k ∝ (T/T_rated)^0.25.
@@ -37,7 +41,7 @@ Catalogued effects (the names orbitsr uses) and how each enters:
                           bends the main shaft: carrier offset d = 8 µm·tanh(|M|/120 kN·m)
                           + 4e-11·|M| (clearance then elastic), ~vertical, sign of M.
   structural_flexibility  carrier rim ovalisation under the rotor moment and torque (2-lobe,
-                          housing-fixed, amplitude ∝ (|M|/M_ref)^0.6 (0.4 + 0.6 T/T_r)^0.5)
+                          housing-fixed, ∝ ((|M| + 60 kN·m)/M_ref)^0.6 (0.4 + 0.6 T/T_r)^0.5)
                           displacing the pins along their lines of action: a 2p line whose
                           phase does NOT turn with the load.
   gear_coupling_misalignment  the dyno gear coupling's residual friction moment
@@ -54,8 +58,10 @@ Catalogued effects (the names orbitsr uses) and how each enters:
   planet_position_error   planet C's pin 30–45 µm tangentially out of place: the sun's offset
                           (DC in carrier axes) and, because the spline restrains the float,
                           a constant excess force on C, i.e. a load share excess ∝ ~1/T.
-  row_load_asymmetry      upwind share 0.5 + a_i, a_i = 0.065·(T_r/T)^0.3 + 0.05·(|M|/M_ref)^0.8
-                          ·cos(θc + φ_i − ψ_M): the axial shift of each mesh load tilts the sun,
+  row_load_asymmetry      upwind share 0.5 + a_i, a_i = 0.065·(T_r/T)^0.3 + 0.05·
+                          ((|M| + 100 kN·m test-equipment moment)/M_ref)^0.5
+                          ·cos(θc + φ_i − ψ_M): upwind rows carry ~30 % more at rated
+                          torque (GRC); the axial shift of each mesh load tilts the sun,
                           which the probes (upwind of the mesh) see as motion.
 
 Out-of-catalogue effects (measured side only, never on a catalogued line with a catalogued
@@ -68,10 +74,11 @@ planet_cage_eccentricity (roller-set eccentricity at the cage speed, 0.56 × pla
 ∝ planet load^0.5).
 
 The engineer's model (simulated side) is the same stage solved the same way, with ordinary
-model-form errors: every effect's size × (1 ± ≤8 %), its phase ± ≤0.06 rad, mesh stiffness
-± 4 %, spline stiffness ± 8 %, spline exponent 0.75 instead of 0.7, coupling exponent 1.0
-instead of 0.9, a linear main-shaft law fitted at the middle load instead of clearance+tanh,
-row exponent 0.25 instead of 0.3.  It is driven by the measured speed and torque (as GRC
+model-form errors: every effect's size × (1 ± ≤6 %, σ 3 %), its phase ± ≤0.05 rad
+(σ 0.025), mesh stiffness ± 4 %, spline stiffness ± 8 %, spline exponent 0.75 instead of 0.7,
+coupling exponent 0.95 instead of 0.9, an algebraic clearance law x/√(1+x²) for the main
+shaft instead of tanh x, row exponent 0.25 instead of 0.3.  Together these make 0.7–1.9 µm
+RMS of measured − simulated, against 3–20 µm for a withheld catalogued effect.  It is driven by the measured speed and torque (as GRC
 models are), writes no probe noise but 0.02 µm solver jitter, and its gauges are ideal.
 
 Measured side: AR(1) probe noise (ρ = 0.995, 0.5 µm) plus 0.3 µm white, 1–3 % slow speed
@@ -250,7 +257,7 @@ def draw_rig(rng: np.random.Generator) -> Stage:
     te_ph0 = _u(rng, 0, tau)
     return Stage(
         k0=1.2e9 * _u(rng, 0.9, 1.1),
-        k_s=2.0e8 * _u(rng, 0.9, 1.1),
+        k_s=4.5e8 * _u(rng, 0.9, 1.1),
         cr_amp=_u(rng, 18e-6, 28e-6),
         cr_phase=_u(rng, 0, tau),
         g_sag=_u(rng, 6e-6, 9e-6),
@@ -275,7 +282,7 @@ def draw_rig(rng: np.random.Generator) -> Stage:
         sp_ellip=_u(rng, 0.4, 0.8),
         sp_psi0=_u(rng, 0, tau),
         sp_psil=0.25,
-        pr_amp=tri(9e-6, 15e-6),
+        pr_amp=tri(11e-6, 17e-6),
         pr_phase=tri(0, tau),
         te_amp=tri(6e-6, 10e-6),
         te_phase=(te_ph0, te_ph0 + _u(rng, 1.0, 1.6), te_ph0 - _u(rng, 1.0, 1.6)),
@@ -581,27 +588,26 @@ NOISE_RMS_UM = math.sqrt(0.5**2 + 0.3**2)
 
 
 def write_run(path: Path, kin: Kin, resp: Response, pt: Point, *, source: str, case: str,
-              rng: np.random.Generator | None, description: str) -> None:
-    """One run file per run-format.md v1; ``rng`` adds the rig's noise and gauge errors."""
+              rng: np.random.Generator, measured: bool, description: str) -> None:
+    """One run file per run-format.md v1; the rig's side gets noise and gauge errors."""
     import h5py
 
     n = kin.t.size
     y, z = resp.y, resp.z
     bend_y, bend_z, bearing = resp.bend_y, resp.bend_z, resp.bearing
     gains = np.ones((NPL, 2, 2))
-    if rng is not None:
+    if measured:
         y = y + _noise(n, rng)
         z = z + _noise(n, rng)
         bend_y = bend_y + rng.normal(0.0, 1e3, n)
         bend_z = bend_z + rng.normal(0.0, 1e3, n)
-        gains = 1.0 + rng.normal(0.0, 0.02, (NPL, 2, 2))
+        gains = 1.0 + rng.normal(0.0, 0.005, (NPL, 2, 2))
     else:  # solver jitter only
-        jit = np.random.default_rng(abs(hash((case, pt.file))) % 2**32)
-        y = y + jit.normal(0.0, 0.02e-6, n)
-        z = z + jit.normal(0.0, 0.02e-6, n)
+        y = y + rng.normal(0.0, 0.02e-6, n)
+        z = z + rng.normal(0.0, 0.02e-6, n)
     rows = np.stack([resp.share_up.T, 1.0 - resp.share_up.T], axis=2)  # (N, 3, 2)
     tang = (bearing.T[:, :, None] * rows)[:, :, :, None] * 0.5 * gains[None]
-    if rng is not None:
+    if measured:
         tang = tang + rng.normal(0.0, 400.0, tang.shape)
     path.parent.mkdir(parents=True, exist_ok=True)
     with h5py.File(path, "w") as h:
@@ -704,9 +710,9 @@ def make_case(out_dir: Path, case: str, seed: int, seconds: float = 300.0,
         cause.append(wh[-1] if cfg["withheld"] else rms(sim_r.y - sim_b.y, sim_r.z - sim_b.z))
         desc = f"forcegen {case} seed {seed}"
         write_run(case_dir / "measured" / pt.file, kin, full, pt, source="measured", case=case,
-                  rng=rng, description=desc + ": rig (all physics)")
+                  rng=rng, measured=True, description=desc + ": rig (all physics)")
         write_run(case_dir / "simulated" / pt.file, kin, sim_r, pt, source="simulated",
-                  case=case, rng=None, description=desc + ": engineer's model")
+                  case=case, rng=rng, measured=False, description=desc + ": engineer's model")
         truth_pts.append({"file": pt.file, "torque_kNm": pt.torque_knm,
                           "non_torque_load_kN": pt.load_kn, "carrier_rpm": pt.rpm})
     ratio = [c / m for c, m in zip(cause, mf, strict=True)]
