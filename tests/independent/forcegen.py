@@ -78,8 +78,9 @@ model-form errors: every effect's size × (1 ± ≤6 %, σ 3 %), its phase ± �
 (σ 0.025), mesh stiffness ± 4 %, spline stiffness ± 8 %, spline exponent 0.75 instead of 0.7,
 coupling exponent 0.95 instead of 0.9, an algebraic clearance law x/√(1+x²) for the main
 shaft instead of tanh x, row exponent 0.25 instead of 0.3.  Together these make 0.7–1.9 µm
-RMS of measured − simulated, against 3–20 µm for a withheld catalogued effect.  It is driven by the measured speed and torque (as GRC
-models are), writes no probe noise but 0.02 µm solver jitter, and its gauges are ideal.
+RMS of measured − simulated, against 3–20 µm for a withheld catalogued effect.  It is
+driven by the measured speed and torque (as GRC models are), writes no probe noise but
+0.02 µm solver jitter, and its gauges are ideal.
 
 Measured side: AR(1) probe noise (ρ = 0.995, 0.5 µm) plus 0.3 µm white, 1–3 % slow speed
 ripple (three sines, 0.01–0.12 Hz), torque ripple, gauge gains and noise.
@@ -156,8 +157,10 @@ CASES: tuple[str, ...] = (
     "control",
     *(f"ooc_{e}" for e in OUT_OF_CATALOGUE),
 )
-PARAM_CASES = {"param_carrier_runout_x1p4": ("carrier_runout", 1.4),
-               "param_planet_runout_x0p5": ("planet_runout", 0.5)}
+PARAM_CASES = {
+    "param_carrier_runout_x1p4": ("carrier_runout", 1.4),
+    "param_planet_runout_x0p5": ("planet_runout", 0.5),
+}
 OFFSET_RAD = math.radians(5.0)
 
 _T = np.stack([-np.sin(PHI), np.cos(PHI)], axis=1)  # tangential unit vectors
@@ -235,15 +238,18 @@ def plan(points: int) -> list[Point]:
         raise ValueError(f"points: expected >= 2 (two torques, loads, speeds), got {points}")
     if points <= 9:
         idx = GRID_ORDER[:points]
-        return [Point(f"p{j}.h5", TORQUES_KNM[a], LOADS_KN[b], RPMS[a])
-                for j, (a, b) in enumerate(idx)]
+        return [
+            Point(f"p{j}.h5", TORQUES_KNM[a], LOADS_KN[b], RPMS[a]) for j, (a, b) in enumerate(idx)
+        ]
     n = math.ceil(math.sqrt(points))
     tq = np.linspace(TORQUES_KNM[0], TORQUES_KNM[-1], n)
     rp = np.linspace(RPMS[0], RPMS[-1], n)
     ld = np.linspace(LOADS_KN[0], LOADS_KN[-1], n)
     cells = [(a, b) for a in range(n) for b in range(n)][:points]
-    return [Point(f"p{j}.h5", float(tq[a]), float(ld[b]), float(rp[a]))
-            for j, (a, b) in enumerate(cells)]
+    return [
+        Point(f"p{j}.h5", float(tq[a]), float(ld[b]), float(rp[a]))
+        for j, (a, b) in enumerate(cells)
+    ]
 
 
 def _u(rng: np.random.Generator, lo: float, hi: float) -> float:
@@ -286,8 +292,9 @@ def draw_rig(rng: np.random.Generator) -> Stage:
         pr_phase=tri(0, tau),
         te_amp=tri(6e-6, 10e-6),
         te_phase=(te_ph0, te_ph0 + _u(rng, 1.0, 1.6), te_ph0 - _u(rng, 1.0, 1.6)),
-        kappa=tuple(float(0.09 + x) for x in rng.permutation([-1.0, 0.0, 1.0])
-                    * _u(rng, 0.035, 0.05)),
+        kappa=tuple(
+            float(0.09 + x) for x in rng.permutation([-1.0, 0.0, 1.0]) * _u(rng, 0.035, 0.05)
+        ),
         k_phase=_u(rng, 0, tau),
         pin_err=_u(rng, 30e-6, 45e-6),
         row_a0=0.065,
@@ -422,9 +429,17 @@ def _cos(cs: tuple[np.ndarray, np.ndarray], phase: Any) -> np.ndarray:
     return cs[0] * math.cos(p) - cs[1] * math.sin(p)
 
 
-def respond(st: Stage, pt: Point, kin: Kin, on: frozenset[str], *, offset: float = 0.0,
-            factors: dict[str, float] | None = None, spurious: bool = False,
-            mode: np.ndarray | None = None) -> Response:
+def respond(
+    st: Stage,
+    pt: Point,
+    kin: Kin,
+    on: frozenset[str],
+    *,
+    offset: float = 0.0,
+    factors: dict[str, float] | None = None,
+    spurious: bool = False,
+    mode: np.ndarray | None = None,
+) -> Response:
     """Solve the sun's quasi-static equilibrium at every sample with the effects in ``on``."""
     fac = {e: 1.0 for e in CATALOGUE} | (factors or {})
     n = kin.theta.size
@@ -464,14 +479,21 @@ def respond(st: Stage, pt: Point, kin: Kin, on: frozenset[str], *, offset: float
         d_z += dz
     if "structural_flexibility" in on:
         amp = st.sf_amp * ((mabs + 60e3) / M_REF) ** 0.6 * np.sqrt(0.4 + 0.6 * ts)
-        e += fac["structural_flexibility"] * amp * _cos(
-            _trig(kin, 2.0, offset), 2.0 * PHI - math.pi + st.sf_phase)
+        e += (
+            fac["structural_flexibility"]
+            * amp
+            * _cos(_trig(kin, 2.0, offset), 2.0 * PHI - math.pi + st.sf_phase)
+        )
     bc_y = np.zeros(n)
     bc_z = np.zeros(n)
     if "gear_coupling_misalignment" in on:
         gam_y, gam_z = st.gc_g0y, st.gc_g0z + st.gc_gl * pt.load_kn  # mrad
-        mc = (fac["gear_coupling_misalignment"] * st.gc_k * kin.torque
-              * (math.hypot(gam_y, gam_z) / 0.5) ** st.gc_exp)
+        mc = (
+            fac["gear_coupling_misalignment"]
+            * st.gc_k
+            * kin.torque
+            * (math.hypot(gam_y, gam_z) / 0.5) ** st.gc_exp
+        )
         ph = -2.0 * math.atan2(gam_z, gam_y) + st.gc_chi
         c2 = _trig(kin, 2.0, offset)
         bc_y, bc_z = mc * _cos(c2, ph), mc * _cos(c2, ph - 0.5 * math.pi)
@@ -496,8 +518,10 @@ def respond(st: Stage, pt: Point, kin: Kin, on: frozenset[str], *, offset: float
     oc = st.ooc
     if "carrier_bearing_outer_race_defect" in on:
         load = ((abs(fv) + 25e3) / (ROTOR_WEIGHT_N + 25e3)) ** 1.1
-        pulse = sum(0.5**h * _cos(_trig(kin, (h + 1) * 19.0 * (1.0 - 0.06), offset),
-                                  oc["bpfo_phase"][h]) for h in range(3))
+        pulse = sum(
+            0.5**h * _cos(_trig(kin, (h + 1) * 19.0 * (1.0 - 0.06), offset), oc["bpfo_phase"][h])
+            for h in range(3)
+        )
         dy, dz = _rot(c, s, 0.0, oc["bpfo_amp"] * load * pulse)
         d_y += dy
         d_z += dz
@@ -587,8 +611,18 @@ def _noise(n: int, rng: np.random.Generator) -> np.ndarray:
 NOISE_RMS_UM = math.sqrt(0.5**2 + 0.3**2)
 
 
-def write_run(path: Path, kin: Kin, resp: Response, pt: Point, *, source: str, case: str,
-              rng: np.random.Generator, measured: bool, description: str) -> None:
+def write_run(
+    path: Path,
+    kin: Kin,
+    resp: Response,
+    pt: Point,
+    *,
+    source: str,
+    case: str,
+    rng: np.random.Generator,
+    measured: bool,
+    description: str,
+) -> None:
     """One run file per run-format.md v1; the rig's side gets noise and gauge errors."""
     import h5py
 
@@ -615,8 +649,9 @@ def write_run(path: Path, kin: Kin, resp: Response, pt: Point, *, source: str, c
         h.attrs["format_version"] = np.int64(1)
         h.attrs["sample_rate_hz"] = float(FS)
         h.attrs["source"] = source
-        h.attrs["test_case"] = (f"{case}: {pt.torque_knm:.0f} kN·m, {pt.load_kn:+.0f} kN, "
-                                f"{pt.rpm:.1f} rpm")
+        h.attrs["test_case"] = (
+            f"{case}: {pt.torque_knm:.0f} kN·m, {pt.load_kn:+.0f} kN, {pt.rpm:.1f} rpm"
+        )
         h.attrs["non_torque_load_kN"] = float(pt.load_kn)
         h.attrs["description"] = description
         gb = h.create_group("gearbox")
@@ -629,12 +664,16 @@ def write_run(path: Path, kin: Kin, resp: Response, pt: Point, *, source: str, c
         gb.attrs.create("planet_names", ["A", "B", "C"], dtype=h5py.string_dtype())
         sun = h.create_group("sun")
         sun.attrs["frame"] = "carrier"
-        for key, val, unit in (("sun/y", y, "m"), ("sun/z", z, "m"),
-                               ("speed/main_shaft", kin.rpm, "rpm"), ("time", kin.t, "s"),
-                               ("loads/torque", kin.torque_written, "N·m"),
-                               ("loads/bending_y", bend_y, "N·m"),
-                               ("loads/bending_z", bend_z, "N·m"),
-                               ("planet_bearing/tangential", tang, "N")):
+        for key, val, unit in (
+            ("sun/y", y, "m"),
+            ("sun/z", z, "m"),
+            ("speed/main_shaft", kin.rpm, "rpm"),
+            ("time", kin.t, "s"),
+            ("loads/torque", kin.torque_written, "N·m"),
+            ("loads/bending_y", bend_y, "N·m"),
+            ("loads/bending_z", bend_z, "N·m"),
+            ("planet_bearing/tangential", tang, "N"),
+        ):
             ds = h.create_dataset(key, data=np.asarray(val, dtype=np.float64))
             ds.attrs["units"] = unit
         h["loads"].attrs["bending_frame"] = "rotating"
@@ -644,15 +683,25 @@ def _case_setup(case: str) -> dict[str, Any]:
     """What differs between rig and model in one case."""
     if case not in CASES:
         raise ValueError(f"case: expected one of {', '.join(CASES)}, got {case!r}")
-    cfg: dict[str, Any] = {"kind": "control", "withheld": None, "catalogued": True,
-                           "mis_sized": None, "offset": 0.0, "spurious": False,
-                           "rig_extra": None}
+    cfg: dict[str, Any] = {
+        "kind": "control",
+        "withheld": None,
+        "catalogued": True,
+        "mis_sized": None,
+        "offset": 0.0,
+        "spurious": False,
+        "rig_extra": None,
+    }
     if case.startswith("missing_"):
         cfg |= {"kind": "missing_effect", "withheld": case.removeprefix("missing_")}
     elif case.startswith("ooc_"):
         name = case.removeprefix("ooc_")
-        cfg |= {"kind": "out_of_catalogue", "withheld": name, "catalogued": False,
-                "rig_extra": name}
+        cfg |= {
+            "kind": "out_of_catalogue",
+            "withheld": name,
+            "catalogued": False,
+            "rig_extra": name,
+        }
     elif case in PARAM_CASES:
         eff, f = PARAM_CASES[case]
         cfg |= {"kind": "parameter_error", "mis_sized": {"effect": eff, "factor": f}}
@@ -678,8 +727,9 @@ DESCRIPTIONS = {
 }
 
 
-def make_case(out_dir: Path, case: str, seed: int, seconds: float = 300.0,
-              points: int = 9) -> Path:
+def make_case(
+    out_dir: Path, case: str, seed: int, seconds: float = 300.0, points: int = 9
+) -> Path:
     """Write ``out_dir/<case>/{measured,simulated}/p*.h5`` and ``truth.json``."""
     cfg = _case_setup(case)
     rng = np.random.default_rng([seed, CASES.index(case)])
@@ -699,8 +749,9 @@ def make_case(out_dir: Path, case: str, seed: int, seconds: float = 300.0,
         mode = _resonator(kin.t.size, rng, 27.3, 0.015) if "housing_mode_27hz" in rig_on else None
         full = respond(rig, pt, kin, rig_on, mode=mode)
         base = full if rig_base_on == rig_on else respond(rig, pt, kin, rig_base_on, mode=mode)
-        sim_r = respond(sim, pt, kin, sim_on, offset=cfg["offset"], factors=factors,
-                        spurious=cfg["spurious"])
+        sim_r = respond(
+            sim, pt, kin, sim_on, offset=cfg["offset"], factors=factors, spurious=cfg["spurious"]
+        )
         changed = cfg["offset"] or factors or cfg["spurious"]
         sim_b = respond(sim, pt, kin, sim_on) if changed else sim_r
         wh.append(rms(full.y - base.y, full.z - base.z))
@@ -709,22 +760,53 @@ def make_case(out_dir: Path, case: str, seed: int, seconds: float = 300.0,
         mf_ac.append(rms(base.y - sim_b.y, base.z - sim_b.z, ac=True))
         cause.append(wh[-1] if cfg["withheld"] else rms(sim_r.y - sim_b.y, sim_r.z - sim_b.z))
         desc = f"forcegen {case} seed {seed}"
-        write_run(case_dir / "measured" / pt.file, kin, full, pt, source="measured", case=case,
-                  rng=rng, measured=True, description=desc + ": rig (all physics)")
-        write_run(case_dir / "simulated" / pt.file, kin, sim_r, pt, source="simulated",
-                  case=case, rng=rng, measured=False, description=desc + ": engineer's model")
-        truth_pts.append({"file": pt.file, "torque_kNm": pt.torque_knm,
-                          "non_torque_load_kN": pt.load_kn, "carrier_rpm": pt.rpm})
+        write_run(
+            case_dir / "measured" / pt.file,
+            kin,
+            full,
+            pt,
+            source="measured",
+            case=case,
+            rng=rng,
+            measured=True,
+            description=desc + ": rig (all physics)",
+        )
+        write_run(
+            case_dir / "simulated" / pt.file,
+            kin,
+            sim_r,
+            pt,
+            source="simulated",
+            case=case,
+            rng=rng,
+            measured=False,
+            description=desc + ": engineer's model",
+        )
+        truth_pts.append(
+            {
+                "file": pt.file,
+                "torque_kNm": pt.torque_knm,
+                "non_torque_load_kN": pt.load_kn,
+                "carrier_rpm": pt.rpm,
+            }
+        )
     ratio = [c / m for c, m in zip(cause, mf, strict=True)]
     truth = {
-        "generator": NAME, "case": case, "kind": cfg["kind"], "withheld": cfg["withheld"],
-        "catalogued": cfg["catalogued"], "mis_sized": cfg["mis_sized"],
-        "offset_rad": cfg["offset"], "points": truth_pts,
+        "generator": NAME,
+        "case": case,
+        "kind": cfg["kind"],
+        "withheld": cfg["withheld"],
+        "catalogued": cfg["catalogued"],
+        "mis_sized": cfg["mis_sized"],
+        "offset_rad": cfg["offset"],
+        "points": truth_pts,
         "withheld_rms_um": wh if cfg["withheld"] else [0.0] * len(pts),
-        "model_form_rms_um": mf, "noise_rms_um": NOISE_RMS_UM,
-        "description": (DESCRIPTIONS.get(cfg["withheld"] or "", "")
-                        or _kind_text(cfg)),
-        "seed": seed, "seconds": seconds, "sample_rate_hz": FS,
+        "model_form_rms_um": mf,
+        "noise_rms_um": NOISE_RMS_UM,
+        "description": (DESCRIPTIONS.get(cfg["withheld"] or "", "") or _kind_text(cfg)),
+        "seed": seed,
+        "seconds": seconds,
+        "sample_rate_hz": FS,
         "withheld_ac_rms_um": wh_ac if cfg["withheld"] else [0.0] * len(pts),
         "model_form_ac_rms_um": mf_ac,
         "cause_rms_um": cause,
@@ -733,11 +815,18 @@ def make_case(out_dir: Path, case: str, seed: int, seconds: float = 300.0,
         "included (*_ac_: each axis's mean removed); µm",
         "frames": "probes on the carrier (sun.frame = carrier); planet angles from +Y towards "
         "+Z; carrier turns +Y → +Z; bending gauges rotating; non-torque load + = up",
-        "line_orders": {"carrier_runout": 1, "gravity": 1, "main_shaft_bending": 1,
-                        "structural_flexibility": 2, "gear_coupling_misalignment": 2,
-                        "sun_spline_coupling": 2 * RATIO, "planet_runout": RING / PLANET,
-                        "mesh_variation": RING, "planet_position_error": 0,
-                        "row_load_asymmetry": 1},
+        "line_orders": {
+            "carrier_runout": 1,
+            "gravity": 1,
+            "main_shaft_bending": 1,
+            "structural_flexibility": 2,
+            "gear_coupling_misalignment": 2,
+            "sun_spline_coupling": 2 * RATIO,
+            "planet_runout": RING / PLANET,
+            "mesh_variation": RING,
+            "planet_position_error": 0,
+            "row_load_asymmetry": 1,
+        },
     }
     case_dir.mkdir(parents=True, exist_ok=True)
     (case_dir / "truth.json").write_text(json.dumps(truth, indent=1))
@@ -758,8 +847,9 @@ def _kind_text(cfg: dict[str, Any]) -> str:
     return "ordinary model-form errors only"
 
 
-def make_suite(out_dir: Path, seeds: int = 1, seconds: float = 300.0,
-               points: int = 9) -> list[Path]:
+def make_suite(
+    out_dir: Path, seeds: int = 1, seconds: float = 300.0, points: int = 9
+) -> list[Path]:
     """Every case for seeds 0..seeds-1 (``out_dir/<case>``; ``out_dir/seed<k>/<case>`` if >1)."""
     out: list[Path] = []
     for sd in range(seeds):
@@ -783,8 +873,10 @@ def main(argv: list[str] | None = None) -> int:
     for d in dirs:
         tr = json.loads((d / "truth.json").read_text())
         c, m = tr["cause_rms_um"], tr["model_form_rms_um"]
-        print(f"{tr['case']:44s} {tr['kind']:17s} {min(c):6.2f}–{max(c):6.2f}      "
-              f"{min(m):5.2f}–{max(m):5.2f}   {min(tr['cause_to_model_form_ratio']):6.2f}")
+        print(
+            f"{tr['case']:44s} {tr['kind']:17s} {min(c):6.2f}–{max(c):6.2f}      "
+            f"{min(m):5.2f}–{max(m):5.2f}   {min(tr['cause_to_model_form_ratio']):6.2f}"
+        )
     return 0
 
 

@@ -19,15 +19,34 @@ import pytest
 from tests.independent import forcegen as fg
 
 REQUIRED_TRUTH = {
-    "generator", "case", "kind", "withheld", "catalogued", "mis_sized", "offset_rad",
-    "points", "withheld_rms_um", "model_form_rms_um", "noise_rms_um", "description",
+    "generator",
+    "case",
+    "kind",
+    "withheld",
+    "catalogued",
+    "mis_sized",
+    "offset_rad",
+    "points",
+    "withheld_rms_um",
+    "model_form_rms_um",
+    "noise_rms_um",
+    "description",
 }
 
 
 def _read(path: Path) -> dict[str, np.ndarray]:
     with h5py.File(path, "r") as h:
-        out = {k: h[k][()] for k in ("sun/y", "sun/z", "speed/main_shaft", "time",
-                                     "loads/torque", "planet_bearing/tangential")}
+        out = {
+            k: h[k][()]
+            for k in (
+                "sun/y",
+                "sun/z",
+                "speed/main_shaft",
+                "time",
+                "loads/torque",
+                "planet_bearing/tangential",
+            )
+        }
     return out
 
 
@@ -47,8 +66,18 @@ def _line(sig: np.ndarray, theta: np.ndarray, order: float, others: tuple[float,
     return complex(coef[1], -coef[2])  # a·cos + b·sin = Re((a − ib)·e^{iθ})
 
 
-ORDERS = (1.0, 2.0, 2 * fg.RATIO, fg.RING / fg.PLANET, float(fg.RING), 0.56 * fg.RING / fg.PLANET,
-          3.0 * fg.RING / fg.SUN, 17.86, 4.0, 6.0)
+ORDERS = (
+    1.0,
+    2.0,
+    2 * fg.RATIO,
+    fg.RING / fg.PLANET,
+    float(fg.RING),
+    0.56 * fg.RING / fg.PLANET,
+    3.0 * fg.RING / fg.SUN,
+    17.86,
+    4.0,
+    6.0,
+)
 
 
 @pytest.fixture(scope="module")
@@ -58,8 +87,14 @@ def control(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_case_list_covers_every_kind_and_catalogue_name() -> None:
     kinds = {fg._case_setup(c)["kind"] for c in fg.CASES}
-    assert kinds == {"missing_effect", "parameter_error", "offset_only", "spurious_only",
-                     "control", "out_of_catalogue"}
+    assert kinds == {
+        "missing_effect",
+        "parameter_error",
+        "offset_only",
+        "spurious_only",
+        "control",
+        "out_of_catalogue",
+    }
     withheld = {fg._case_setup(c)["withheld"] for c in fg.CASES if c.startswith("missing_")}
     assert withheld == set(fg.CATALOGUE)
     assert len(fg.CATALOGUE) == 10
@@ -75,7 +110,9 @@ def test_plan_has_two_torques_loads_and_speeds_from_two_points() -> None:
         assert len({p.load_kn for p in pts}) >= 2
         assert len({p.rpm for p in pts}) >= 2
     assert [(p.torque_knm, p.load_kn, p.rpm) for p in fg.plan(2)] == [
-        (120.0, -200.0, 14.7), (325.0, 200.0, 22.1)]
+        (120.0, -200.0, 14.7),
+        (325.0, 200.0, 22.1),
+    ]
     with pytest.raises(ValueError, match="points"):
         fg.plan(1)
 
@@ -93,18 +130,31 @@ def test_files_obey_run_format(control: Path) -> None:
             assert float(h.attrs["non_torque_load_kN"]) == -200.0
             gb = h["gearbox"].attrs
             assert (int(gb["ring_teeth"]), int(gb["planet_teeth"]), int(gb["sun_teeth"])) == (
-                99, 39, 21)
+                99,
+                39,
+                21,
+            )
             assert int(gb["ring_teeth"]) == int(gb["sun_teeth"]) + 2 * int(gb["planet_teeth"])
             assert int(gb["n_planets"]) == 3
             assert float(gb["pressure_angle_deg"]) == 20.0
             np.testing.assert_allclose(gb["planet_angles_deg"], [0.0, 120.0, 240.0])
             assert [x.decode() if isinstance(x, bytes) else x for x in gb["planet_names"]] == [
-                "A", "B", "C"]
+                "A",
+                "B",
+                "C",
+            ]
             assert h["sun"].attrs["frame"] == "carrier"
             assert h["loads"].attrs["bending_frame"] == "rotating"
-            units = {"sun/y": "m", "sun/z": "m", "speed/main_shaft": "rpm", "time": "s",
-                     "loads/torque": "N·m", "loads/bending_y": "N·m", "loads/bending_z": "N·m",
-                     "planet_bearing/tangential": "N"}
+            units = {
+                "sun/y": "m",
+                "sun/z": "m",
+                "speed/main_shaft": "rpm",
+                "time": "s",
+                "loads/torque": "N·m",
+                "loads/bending_y": "N·m",
+                "loads/bending_z": "N·m",
+                "planet_bearing/tangential": "N",
+            }
             for key, unit in units.items():
                 assert h[key].attrs["units"] == unit, key
                 assert np.all(np.isfinite(h[key][()])), key
@@ -122,13 +172,17 @@ def test_files_obey_run_format(control: Path) -> None:
 
 def test_truth_has_the_contract_keys(control: Path) -> None:
     tr = json.loads((control / "truth.json").read_text())
-    assert REQUIRED_TRUTH <= tr.keys()
+    assert tr.keys() >= REQUIRED_TRUTH
     assert (tr["generator"], tr["case"], tr["kind"]) == ("forcegen", "control", "control")
     assert tr["withheld"] is None and tr["mis_sized"] is None and tr["offset_rad"] == 0.0
     assert tr["catalogued"] is True
     assert [p["file"] for p in tr["points"]] == ["p0.h5", "p1.h5"]
-    assert tr["points"][1] == {"file": "p1.h5", "torque_kNm": 325.0, "non_torque_load_kN": 200.0,
-                               "carrier_rpm": 22.1}
+    assert tr["points"][1] == {
+        "file": "p1.h5",
+        "torque_kNm": 325.0,
+        "non_torque_load_kN": 200.0,
+        "carrier_rpm": 22.1,
+    }
     assert tr["withheld_rms_um"] == [0.0, 0.0]
     assert tr["noise_rms_um"] == pytest.approx(math.sqrt(0.5**2 + 0.3**2))
 
@@ -192,8 +246,9 @@ def test_offset_moves_the_mesh_line_by_99_times_the_offset(tmp_path: Path) -> No
     m, s = _read(d / "measured" / "p1.h5"), _read(d / "simulated" / "p1.h5")
     th = _theta(m["speed/main_shaft"], 100.0)
     others = tuple(o for o in ORDERS if o != fg.RING)
-    shift = np.angle(_line(s["sun/y"], th, fg.RING, others)
-                     / _line(m["sun/y"], th, fg.RING, others))
+    shift = np.angle(
+        _line(s["sun/y"], th, fg.RING, others) / _line(m["sun/y"], th, fg.RING, others)
+    )
     want = (fg.RING * tr["offset_rad"] + math.pi) % (2 * math.pi) - math.pi
     assert abs((shift - want + math.pi) % (2 * math.pi) - math.pi) < 0.25
 
@@ -211,7 +266,8 @@ def test_out_of_catalogue_line_sits_off_the_catalogue(tmp_path: Path) -> None:
     dy = _line(m["sun/y"] - s["sun/y"], th, order, others)
     dz = _line(m["sun/z"] - s["sun/z"], th, order, others)
     assert math.sqrt((abs(dy) ** 2 + abs(dz) ** 2) / 4.0) * 1e6 == pytest.approx(
-        tr["withheld_rms_um"][0], rel=0.1)
+        tr["withheld_rms_um"][0], rel=0.1
+    )
 
 
 def test_speed_ripples_by_one_to_three_percent(control: Path) -> None:
