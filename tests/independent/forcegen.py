@@ -106,6 +106,7 @@ import argparse
 import json
 import math
 import time
+import zlib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -621,6 +622,7 @@ def write_run(
     case: str,
     rng: np.random.Generator,
     measured: bool,
+    gains: np.ndarray,
     description: str,
 ) -> None:
     """One run file per run-format.md v1; the rig's side gets noise and gauge errors."""
@@ -629,17 +631,16 @@ def write_run(
     n = kin.t.size
     y, z = resp.y, resp.z
     bend_y, bend_z, bearing = resp.bend_y, resp.bend_z, resp.bearing
-    gains = np.ones((NPL, 2, 2))
     if measured:
         y = y + _noise(n, rng)
         z = z + _noise(n, rng)
         bend_y = bend_y + rng.normal(0.0, 1e3, n)
         bend_z = bend_z + rng.normal(0.0, 1e3, n)
-        gains = 1.0 + rng.normal(0.0, 0.005, (NPL, 2, 2))
     else:  # solver jitter only
         y = y + rng.normal(0.0, 0.02e-6, n)
         z = z + rng.normal(0.0, 0.02e-6, n)
     rows = np.stack([resp.share_up.T, 1.0 - resp.share_up.T], axis=2)  # (N, 3, 2)
+    gains = gains if measured else np.ones((NPL, 2, 2))  # the model's gauges are ideal
     tang = (bearing.T[:, :, None] * rows)[:, :, :, None] * 0.5 * gains[None]
     if measured:
         tang = tang + rng.normal(0.0, 400.0, tang.shape)
@@ -674,7 +675,9 @@ def write_run(
             ("loads/bending_z", bend_z, "N·m"),
             ("planet_bearing/tangential", tang, "N"),
         ):
-            ds = h.create_dataset(key, data=np.asarray(val, dtype=np.float64))
+            # the 4-D gauge array is float32 (0.02 N resolution at 200 kN): a third of the volume
+            dt = np.float32 if key.startswith("planet_bearing") else np.float64
+            ds = h.create_dataset(key, data=np.asarray(val, dtype=dt))
             ds.attrs["units"] = unit
         h["loads"].attrs["bending_frame"] = "rotating"
 
@@ -732,9 +735,11 @@ def make_case(
 ) -> Path:
     """Write ``out_dir/<case>/{measured,simulated}/p*.h5`` and ``truth.json``."""
     cfg = _case_setup(case)
-    rng = np.random.default_rng([seed, CASES.index(case)])
+    # one stream per (seed, case); crc32 of the name keeps a case's draws when cases are added
+    rng = np.random.default_rng([seed, zlib.crc32(case.encode())])
     rig = draw_rig(rng)
     sim = model_form(rig, rng)
+    gains = 1.0 + rng.normal(0.0, 0.005, (NPL, 2, 2))  # rig gauges: one calibration
     cat = frozenset(CATALOGUE)
     rig_on = cat | ({cfg["rig_extra"]} if cfg["rig_extra"] else set())
     rig_base_on = rig_on - ({cfg["withheld"]} if cfg["withheld"] else set())
@@ -769,6 +774,7 @@ def make_case(
             case=case,
             rng=rng,
             measured=True,
+            gains=gains,
             description=desc + ": rig (all physics)",
         )
         write_run(
@@ -780,6 +786,7 @@ def make_case(
             case=case,
             rng=rng,
             measured=False,
+            gains=gains,
             description=desc + ": engineer's model",
         )
         truth_pts.append(
@@ -811,6 +818,8 @@ def make_case(
         "model_form_ac_rms_um": mf_ac,
         "cause_rms_um": cause,
         "cause_to_model_form_ratio": ratio,
+        "campaign_ratio": _ratio(cause, mf),
+        "campaign_ac_ratio": _ratio(wh_ac, mf_ac) if cfg["withheld"] else None,
         "rms_definition": "sqrt(mean(dy^2+dz^2)/2) of noise-free probe readings, mean "
         "included (*_ac_: each axis's mean removed); µm",
         "frames": "probes on the carrier (sun.frame = carrier); planet angles from +Y towards "
@@ -831,6 +840,11 @@ def make_case(
     case_dir.mkdir(parents=True, exist_ok=True)
     (case_dir / "truth.json").write_text(json.dumps(truth, indent=1))
     return case_dir
+
+
+def _ratio(num: list[float], den: list[float]) -> float:
+    """Campaign-level ratio: RMS over points of ``num`` over RMS over points of ``den``."""
+    return math.sqrt(sum(x * x for x in num) / sum(x * x for x in den))
 
 
 def _kind_text(cfg: dict[str, Any]) -> str:
@@ -869,13 +883,14 @@ def main(argv: list[str] | None = None) -> int:
     dirs = make_suite(a.out, a.seeds, a.seconds, a.points)
     dt = time.perf_counter() - t0
     print(f"{len(dirs)} cases written to {a.out} in {dt:.1f} s")
-    print(f"{'case':44s} {'kind':17s} cause µm (min–max)  model-form µm  min ratio")
+    print(f"{'case':40s} {'kind':17s} cause µm (min–max)  model-form µm  ratio (min pt)")
     for d in dirs:
         tr = json.loads((d / "truth.json").read_text())
         c, m = tr["cause_rms_um"], tr["model_form_rms_um"]
         print(
-            f"{tr['case']:44s} {tr['kind']:17s} {min(c):6.2f}–{max(c):6.2f}      "
-            f"{min(m):5.2f}–{max(m):5.2f}   {min(tr['cause_to_model_form_ratio']):6.2f}"
+            f"{tr['case']:40s} {tr['kind']:17s} {min(c):6.2f}–{max(c):6.2f}      "
+            f"{min(m):5.2f}–{max(m):5.2f}   {tr['campaign_ratio']:5.1f} "
+            f"({min(tr['cause_to_model_form_ratio']):4.1f})"
         )
     return 0
 

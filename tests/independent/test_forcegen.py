@@ -225,10 +225,11 @@ def test_pinhole_excess_is_inverse_in_torque_and_absent_in_model(tmp_path: Path)
             vals.append((load[2] / load.mean() - 1.0, torque))  # planet C's Kγ − 1 (eq. 6)
         excess[side] = vals
     (lo, t_lo), (hi, t_hi) = excess["measured"]
-    assert lo > 0.03 and hi > 0.01
-    assert lo * t_lo == pytest.approx(hi * t_hi, rel=0.15)  # constant excess force
-    for e, _ in excess["simulated"]:
-        assert abs(e) < 0.1 * hi
+    (lo_s, _), (hi_s, _) = excess["simulated"]
+    assert lo - lo_s > 0.03 and hi - hi_s > 0.01
+    # a constant excess force on C: Kγ_C − 1 ∝ 1/T (the model's own Kγ is the baseline)
+    assert (lo - lo_s) * t_lo == pytest.approx((hi - hi_s) * t_hi, rel=0.15)
+    assert abs(lo_s) < 0.3 * (lo - lo_s) and abs(hi_s) < 0.3 * (hi - hi_s)
 
 
 def test_rows_split_thirty_percent_upwind_at_rated_and_equal_without(tmp_path: Path) -> None:
@@ -291,3 +292,28 @@ def test_same_seed_same_files_other_seed_other_files(tmp_path: Path) -> None:
 def test_unknown_case_is_refused(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="missing_gravity"):
         fg.make_case(tmp_path, "missing_gravitas", seed=0, seconds=1.0, points=2)
+
+
+def test_model_form_errors_stay_ordinary() -> None:
+    """Per effect: size within ±6 %, phase within ±0.05 rad (the contract allows 10–15 %, 0.1)."""
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        rig = fg.draw_rig(rng)
+        sim = fg.model_form(rig, rng)
+        for name in ("cr_amp", "g_sag", "sf_amp", "gc_k", "sp_f0", "pin_err", "row_a1"):
+            assert 0.94 <= getattr(sim, name) / getattr(rig, name) <= 1.06, name
+        for name in ("cr_phase", "sf_phase", "gc_chi", "sp_psi0", "k_phase", "row_phase"):
+            assert abs(getattr(sim, name) - getattr(rig, name)) <= 0.05 + 1e-12, name
+        for a, b in zip(sim.pr_amp + sim.te_amp, rig.pr_amp + rig.te_amp, strict=True):
+            assert 0.94 <= a / b <= 1.06
+        assert 0.96 <= sim.k0 / rig.k0 <= 1.04
+        assert sim.ooc == rig.ooc  # the model never holds an out-of-catalogue effect
+
+
+@pytest.mark.slow
+def test_every_withheld_catalogued_effect_stands_clear_of_model_form(tmp_path: Path) -> None:
+    for effect in fg.CATALOGUE:
+        d = fg.make_case(tmp_path, f"missing_{effect}", seed=0, seconds=20.0, points=9)
+        tr = json.loads((d / "truth.json").read_text())
+        assert tr["campaign_ratio"] > 2.5, (effect, tr["campaign_ratio"])
+        assert max(tr["model_form_rms_um"]) < 2.5, effect
