@@ -8,7 +8,7 @@ sun's quasi-static equilibrium is solved, and every line in the orbit is whateve
 solution makes of the geometric errors and forces fed into it.
 
 Run ``python tests/independent/forcegen.py --out DIR`` (all cases, seed 0, 9 points, 300 s
-at 100 Hz; about 1 GB) or call :func:`make_suite` / :func:`make_case`.
+at 100 Hz; 1.1 GB, about a minute) or call :func:`make_suite` / :func:`make_case`.
 
 Physics (GRC 750 kW planetary stage: sun 21 / planet 39 / ring 99, 3 planets at 0/120/240°
 measured from the +Y probe axis towards +Z, α = 20°, module 10 mm, helix 7.5°)
@@ -35,7 +35,7 @@ Catalogued effects (the names orbitsr uses) and how each enters:
                           softening with torque 1/(1 + 0.25·T/T_r); enters the ring meshes
                           e_i += m_i·d and the spline spring.
   gravity                 sun+shaft weight (180 kg) as a force on the sun, carrier sag on its
-                          bearings (5–8 µm, housing-fixed, down) into the ring meshes, and
+                          bearings (6–9 µm, housing-fixed, down) into the ring meshes, and
                           each planet's weight in its bearing's tangential load (1p cycling).
   main_shaft_bending      vertical rotor force (non-torque load − assembled weight) × arm
                           bends the main shaft: carrier offset d = 8 µm·tanh(|M|/120 kN·m)
@@ -51,13 +51,17 @@ Catalogued effects (the names orbitsr uses) and how each enters:
   sun_spline_coupling     spline friction force on the sun ∝ (T/T_r)^0.7 (elliptical, at
                           2·θs − 2·ψ_s: twice the ABSOLUTE sun angle, in carrier axes), whose
                           misalignment direction ψ_s turns with L.
-  planet_runout           each planet's eccentricity along its line of action at θp.
+  planet_runout           each planet's eccentricity (11–17 µm) along its line of action
+                          at θp.
   mesh_variation          per-planet transmission error at 99·θc and per-planet mesh-stiffness
-                          ripple (6–12 %) multiplying the whole mesh deflection: this makes
+                          ripple (4–14 %) multiplying the whole mesh deflection: this makes
                           the mesh line and its sidebands with every other error.
   planet_position_error   planet C's pin 30–45 µm tangentially out of place: the sun's offset
                           (DC in carrier axes) and, because the spline restrains the float,
-                          a constant excess force on C, i.e. a load share excess ∝ ~1/T.
+                          a constant excess force on C, i.e. a load share excess ∝ ~1/T
+                          (Kγ_C 1.03–1.08).  Its orbit signature is that static offset
+                          (~12 µm); what moves (≈0.2 µm, via the mesh-stiffness ripple) is
+                          below the model-form level, so the bearing gauges carry it.
   row_load_asymmetry      upwind share 0.5 + a_i, a_i = 0.065·(T_r/T)^0.3 + 0.05·
                           ((|M| + 100 kN·m test-equipment moment)/M_ref)^0.5
                           ·cos(θc + φ_i − ψ_M): upwind rows carry ~30 % more at rated
@@ -88,6 +92,9 @@ ripple (three sines, 0.01–0.12 Hz), torque ripple, gauge gains and noise.
 Cases: missing_<effect> for the ten catalogued effects, param_carrier_runout_x1p4,
 param_planet_runout_x0p5, offset_angle_5deg, spurious_even_harmonics (model rings at 4p and
 6p), control, and ooc_<name> for the five out-of-catalogue effects.
+
+Every draw comes from ``np.random.default_rng([seed, crc32(case)])``: deterministic, and a
+case keeps its draws when cases are added.
 
 RMS figures in truth.json are over both axes, sqrt(mean(dy² + dz²)/2), noise-free, mean
 included (the probes are zeroed at assembly, so the sun's static offset is measured); the
@@ -277,8 +284,8 @@ def draw_rig(rng: np.random.Generator) -> Stage:
         msb_algebraic_law=False,
         sf_amp=_u(rng, 7e-6, 10e-6),
         sf_phase=_u(rng, 0, tau),
-        gc_g0y=_u(rng, -0.4, 0.4),
-        gc_g0z=_u(rng, 0.3, 0.6),
+        gc_g0y=_u(rng, -0.2, 0.2),
+        gc_g0z=_u(rng, 0.1, 0.3),
         gc_gl=0.004,
         gc_k=0.02,
         gc_exp=0.9,
