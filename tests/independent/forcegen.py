@@ -303,7 +303,7 @@ def draw_rig(rng: np.random.Generator) -> Stage:
         kappa=tuple(
             float(0.09 + x) for x in rng.permutation([-1.0, 0.0, 1.0]) * _u(rng, 0.035, 0.05)
         ),
-        k_phase=_u(rng, 0, tau),
+        k_phase=te_ph0 + math.pi + _u(rng, -0.3, 0.3),  # stiffest where the TE is least
         pin_err=_u(rng, 30e-6, 45e-6),
         row_a0=0.065,
         row_a0_exp=0.3,
