@@ -723,6 +723,26 @@ def _case_setup(case: str) -> dict[str, Any]:
 
 
 DESCRIPTIONS = {
+    "carrier_runout": "ring centre 18–28 µm off the carrier axis (housing-fixed), softening "
+    "1/(1 + 0.25·T/T_rated), through the ring meshes: 1 carrier order",
+    "gravity": "sun+shaft weight on the float, carrier sag on its bearings, planet weight in "
+    "the bearing loads: 1 carrier order, load independent",
+    "structural_flexibility": "carrier rim ovalisation under rotor moment and torque moving "
+    "the pins: 2 carrier orders, phase fixed, ∝ ((|M| + 60 kN·m)/M_ref)^0.6",
+    "main_shaft_bending": "rotor moment (weight + non-torque load) offsets the carrier through "
+    "clearance then elastic bending (tanh + linear): 1 carrier order, sign and size with load",
+    "gear_coupling_misalignment": "dyno gear-coupling friction moment ∝ T·|γ|^0.9 at 2 carrier "
+    "orders whose phase turns with the misalignment direction (non-torque load); also in "
+    "the bending gauges",
+    "sun_spline_coupling": "spline friction force ∝ T^0.7 at twice the absolute sun angle, "
+    "elliptical, direction turning with the non-torque load",
+    "planet_runout": "11–17 µm planet eccentricities at planet spin relative to the carrier",
+    "mesh_variation": "per-planet transmission error and stiffness ripple at 99 carrier orders, "
+    "with sidebands from the stiffness products",
+    "planet_position_error": "planet C's pin 30–45 µm tangentially out of place: static sun "
+    "offset and a constant excess force on C (Kγ_C − 1 ∝ 1/T)",
+    "row_load_asymmetry": "upwind rows carry ~30 % more at rated torque, plus a 1p cyclic split "
+    "from the rotor moment; the axial load shift tilts the sun at the probes",
     "carrier_bearing_outer_race_defect": "outer-race spall in the carrier bearing: carrier "
     "pulses at BPFO = 17.86 carrier orders (38 rollers, d/D 0.06) and 2, 3 × BPFO, along the "
     "housing-fixed load zone, amplitude ∝ bearing radial load^1.1",
@@ -817,7 +837,9 @@ def make_case(
         "withheld_rms_um": wh if cfg["withheld"] else [0.0] * len(pts),
         "model_form_rms_um": mf,
         "noise_rms_um": NOISE_RMS_UM,
-        "description": (DESCRIPTIONS.get(cfg["withheld"] or "", "") or _kind_text(cfg)),
+        "description": "; ".join(
+            x for x in (_kind_text(cfg), DESCRIPTIONS.get(cfg["withheld"] or "", "")) if x
+        ),
         "seed": seed,
         "seconds": seconds,
         "sample_rate_hz": FS,
@@ -856,6 +878,8 @@ def _ratio(num: list[float], den: list[float]) -> float:
 
 def _kind_text(cfg: dict[str, Any]) -> str:
     k = cfg["kind"]
+    if k == "out_of_catalogue":
+        return f"the rig holds {cfg['withheld']}, in no catalogue category; the model lacks it"
     if k == "missing_effect":
         return f"the model lacks {cfg['withheld']} entirely; the rig has it"
     if k == "parameter_error":
