@@ -123,8 +123,10 @@ EFFECTS = (
     "row_load_asymmetry",
 )
 OOC = ("probe_target_runout", "mains_pickup_40hz", "housing_mode_19hz", "planet_bearing_spall")
-PARAM_CASES = {"param_carrier_runout_x1.4": ("carrier_runout", 1.4),
-               "param_planet_runout_x0.5": ("planet_runout", 0.5)}
+PARAM_CASES = {
+    "param_carrier_runout_x1.4": ("carrier_runout", 1.4),
+    "param_planet_runout_x0.5": ("planet_runout", 0.5),
+}
 CASES: tuple[str, ...] = (
     *(f"missing_{e}" for e in EFFECTS),
     *PARAM_CASES,
@@ -148,6 +150,7 @@ def case_kind(case: str) -> str:
 
 # ---------------------------------------------------------------- operating plan
 
+
 def plan(points: int) -> list[dict]:
     """Torque x non-torque-load plan; speed rises with torque (14.7 to 22.1 rpm)."""
     if points < 2:
@@ -155,60 +158,131 @@ def plan(points: int) -> list[dict]:
     n_t = max(2, int(np.ceil(points / 3)))
     fr = np.linspace(0.45, 1.0, n_t)
     ntl = (0.0, 200.0, -200.0)
+    # diagonals of the torque x load grid first, so any two points differ in both
+    combos = sorted(
+        ((ti, li) for ti in range(n_t) for li in range(3)), key=lambda c: ((c[1] - c[0]) % 3, c[0])
+    )
     out = []
-    for k in range(points):
-        ti, li = k % n_t, (k // n_t + k) % 3
-        out.append({"file": f"p{k}.h5", "torque_kNm": round(float(fr[ti] * T_RATED / 1e3), 3),
-                    "non_torque_load_kN": ntl[li],
-                    "carrier_rpm": round(float(14.7 + (22.1 - 14.7) * (fr[ti] - 0.45) / 0.55), 4)})
+    for k, (ti, li) in enumerate(combos[:points]):
+        out.append(
+            {
+                "file": f"p{k}.h5",
+                "torque_kNm": round(float(fr[ti] * T_RATED / 1e3), 3),
+                "non_torque_load_kN": ntl[li],
+                "carrier_rpm": round(float(14.7 + (22.1 - 14.7) * (fr[ti] - 0.45) / 0.55), 4),
+            }
+        )
     return out
 
 
 # ---------------------------------------------------------------- parameters
+
 
 def _rig_params(rng: np.random.Generator) -> dict:
     u, tau = rng.uniform, 2 * np.pi
     return {
         "carrier_runout": {"e": u(11, 15), "beta": u(0, tau), "soft": 0.12},
         "gravity": {"g_sun": u(5, 7), "g_shaft": u(2, 3), "expo": -1 / 3, "ang": 0.0},
-        "main_shaft_bending": {"u0": u(6.5, 8), "m_w": u(230e3, 270e3), "m_cl": 150e3,
-                               "psi": u(-0.4, 0.4)},
-        "structural_flexibility": {"s_t": u(5, 7), "expo": 0.7, "psi_t": u(-0.3, 0.3),
-                                   "s_m": u(3, 4.5), "psi_m": u(0, tau)},
-        "gear_coupling_misalignment": {"a0": u(6, 7.5), "expo": 0.6, "g0": u(0.25, 0.35),
-                                       "chi0": u(0.3, 0.8), "c_n": 0.6 / 200, "g_c": 0.45,
-                                       "rho": u(0.3, 0.6), "kappa": u(0, tau), "h4": 0.12,
-                                       "p4": u(0, tau)},
-        "sun_spline_coupling": {"a0": u(5, 7), "t_s": 0.35, "rho": u(0.2, 0.5),
-                                "psi": u(0, tau), "psi_b": u(0, tau), "c_n": 0.25 / 200,
-                                "h4": 0.15, "p4": u(0, tau)},
+        "main_shaft_bending": {
+            "u0": u(6.5, 8),
+            "m_w": u(230e3, 270e3),
+            "m_cl": 150e3,
+            "psi": u(-0.4, 0.4),
+        },
+        "structural_flexibility": {
+            "s_t": u(5, 7),
+            "expo": 0.7,
+            "psi_t": u(-0.3, 0.3),
+            "s_m": u(3, 4.5),
+            "psi_m": u(0, tau),
+        },
+        "gear_coupling_misalignment": {
+            "a0": u(6, 7.5),
+            "expo": 0.6,
+            "g0": u(0.25, 0.35),
+            "chi0": u(0.3, 0.8),
+            "c_n": 0.6 / 200,
+            "g_c": 0.45,
+            "rho": u(0.3, 0.6),
+            "kappa": u(0, tau),
+            "h4": 0.12,
+            "p4": u(0, tau),
+        },
+        "sun_spline_coupling": {
+            "a0": u(5, 7),
+            "t_s": 0.35,
+            "rho": u(0.2, 0.5),
+            "psi": u(0, tau),
+            "psi_b": u(0, tau),
+            "c_n": 0.25 / 200,
+            "h4": 0.15,
+            "p4": u(0, tau),
+        },
         "planet_runout": {"eps": u(9, 14, 3), "beta": u(0, tau, 3), "soft": 0.6},
-        "mesh_variation": {"te": u(15, 22, 3), "psi": u(0, tau, 3), "m_p": u(0.15, 0.3),
-                           "m_1": u(0.1, 0.2), "xi": u(0, tau), "law": (0.6, 0.4)},
-        "planet_position_error": {"e": u(13, 18), "planet": int(rng.integers(3)),
-                                  "kgamma_rated": u(0.07, 0.1)},
-        "row_load_asymmetry": {"r0": u(5.5, 7), "a0": 0.065, "a1": u(0.02, 0.035),
-                               "xi": u(0, tau)},
-        "dyn": {"fy": 16.5 * u(0.97, 1.03), "fz": 19.0 * u(0.97, 1.03), "zy": u(0.05, 0.06),
-                "zz": u(0.06, 0.07), "cross": 0.06, "coriolis": True},
+        "mesh_variation": {
+            "te": u(15, 22, 3),
+            "psi": u(0, tau, 3),
+            "m_p": u(0.15, 0.3),
+            "m_1": u(0.1, 0.2),
+            "xi": u(0, tau),
+            "law": (0.6, 0.4),
+        },
+        "planet_position_error": {
+            "e": u(13, 18),
+            "planet": int(rng.integers(3)),
+            "kgamma_rated": u(0.07, 0.1),
+        },
+        "row_load_asymmetry": {
+            "r0": u(5.5, 7),
+            "a0": 0.065,
+            "a1": u(0.02, 0.035),
+            "xi": u(0, tau),
+        },
+        "dyn": {
+            "fy": 16.5 * u(0.97, 1.03),
+            "fz": 19.0 * u(0.97, 1.03),
+            "zy": u(0.05, 0.06),
+            "zz": u(0.06, 0.07),
+            "cross": 0.06,
+            "coriolis": True,
+        },
     }
 
 
 _LAW_DIFF = {  # the engineer's slightly different load laws (model form, not causes)
-    ("gravity", "expo"): -0.29, ("planet_runout", "soft"): 0.5,
-    ("sun_spline_coupling", "t_s"): 0.35 * 1.1, ("gear_coupling_misalignment", "g_c"): 0.45 * 1.03,
-    ("gear_coupling_misalignment", "expo"): 0.63, ("main_shaft_bending", "m_cl"): 150e3 * 1.05,
-    ("structural_flexibility", "expo"): 0.75, ("mesh_variation", "law"): (0.62, 0.38),
+    ("gravity", "expo"): -0.29,
+    ("planet_runout", "soft"): 0.5,
+    ("sun_spline_coupling", "t_s"): 0.35 * 1.1,
+    ("gear_coupling_misalignment", "g_c"): 0.45 * 1.03,
+    ("gear_coupling_misalignment", "expo"): 0.63,
+    ("main_shaft_bending", "m_cl"): 150e3 * 1.05,
+    ("structural_flexibility", "expo"): 0.75,
+    ("mesh_variation", "law"): (0.62, 0.38),
 }
-_SIZE_KEYS = {"carrier_runout": ["e"], "gravity": ["g_sun", "g_shaft"], "main_shaft_bending": ["u0"],
-              "structural_flexibility": ["s_t", "s_m"], "gear_coupling_misalignment": ["a0"],
-              "sun_spline_coupling": ["a0"], "planet_runout": ["eps"], "mesh_variation": ["te"],
-              "planet_position_error": ["e", "kgamma_rated"], "row_load_asymmetry": ["r0", "a1"]}
-_PHASE_KEYS = {"carrier_runout": ["beta"], "gravity": ["ang"], "main_shaft_bending": ["psi"],
-               "structural_flexibility": ["psi_t", "psi_m"], "gear_coupling_misalignment": ["kappa",
-               "chi0"], "sun_spline_coupling": ["psi", "psi_b"], "planet_runout": ["beta"],
-               "mesh_variation": ["psi", "xi"], "planet_position_error": [],
-               "row_load_asymmetry": ["xi"]}
+_SIZE_KEYS = {
+    "carrier_runout": ["e"],
+    "gravity": ["g_sun", "g_shaft"],
+    "main_shaft_bending": ["u0"],
+    "structural_flexibility": ["s_t", "s_m"],
+    "gear_coupling_misalignment": ["a0"],
+    "sun_spline_coupling": ["a0"],
+    "planet_runout": ["eps"],
+    "mesh_variation": ["te"],
+    "planet_position_error": ["e", "kgamma_rated"],
+    "row_load_asymmetry": ["r0", "a1"],
+}
+_PHASE_KEYS = {
+    "carrier_runout": ["beta"],
+    "gravity": ["ang"],
+    "main_shaft_bending": ["psi"],
+    "structural_flexibility": ["psi_t", "psi_m"],
+    "gear_coupling_misalignment": ["kappa", "chi0"],
+    "sun_spline_coupling": ["psi", "psi_b"],
+    "planet_runout": ["beta"],
+    "mesh_variation": ["psi", "xi"],
+    "planet_position_error": [],
+    "row_load_asymmetry": ["xi"],
+}
 
 
 def _model_params(rig: dict, rng: np.random.Generator) -> dict:
@@ -234,13 +308,15 @@ def _model_params(rig: dict, rng: np.random.Generator) -> dict:
 
 # ---------------------------------------------------------------- kinematics
 
+
 def _speed(rng: np.random.Generator, rpm0: float, n: int, n_pre: int) -> tuple:
     """Rippled carrier speed (rpm), time (s, 0 at first written sample) and carrier angle."""
     t = (np.arange(n + n_pre) - n_pre) / FS
     ripple = np.zeros_like(t)
     for _ in range(3):
-        ripple += rng.uniform(0.3, 1.0) * np.sin(2 * np.pi * rng.uniform(0.02, 0.15) * t
-                                                 + rng.uniform(0, 2 * np.pi))
+        ripple += rng.uniform(0.3, 1.0) * np.sin(
+            2 * np.pi * rng.uniform(0.02, 0.15) * t + rng.uniform(0, 2 * np.pi)
+        )
     ripple *= rng.uniform(0.01, 0.025) / np.max(np.abs(ripple))
     rpm = rpm0 * (1 + ripple)
     omega = rpm * 2 * np.pi / 60
@@ -252,9 +328,14 @@ def _angles(theta_c: np.ndarray, offset: float) -> dict:
     """Angles and their unit phasors (one complex exponential per shaft, powers reused)."""
     th = theta_c + offset
     ec = np.exp(1j * th)
-    return {"c": th, "ec": ec, "hz": ec.conj(),  # hz: housing-fixed vector -> carrier frame
-            "es2": np.exp(2j * SUN_RATIO * th), "ep": np.exp(1j * SPIN_RATIO * th),
-            "em": np.exp(1j * Z_RING * th)}
+    return {
+        "c": th,
+        "ec": ec,
+        "hz": ec.conj(),  # hz: housing-fixed vector -> carrier frame
+        "es2": np.exp(2j * SUN_RATIO * th),
+        "ep": np.exp(1j * SPIN_RATIO * th),
+        "em": np.exp(1j * Z_RING * th),
+    }
 
 
 def _op_scalars(op: dict, par: dict) -> dict:
@@ -267,6 +348,7 @@ def _op_scalars(op: dict, par: dict) -> dict:
 
 
 # ---------------------------------------------------------------- the chain: demands
+
 
 def _cos(ph: np.ndarray, shift) -> np.ndarray:
     """cos(angle + shift) from the angle's unit phasor."""
@@ -307,13 +389,25 @@ def _demands(par: dict, ang: dict, op: dict, effects) -> dict:
             w = w + a * p["h4"] * np.exp(1j * p["p4"]) * e * e
         elif eff == "planet_runout":
             k = (1 + p["soft"]) / (1 + p["soft"] * tr)
-            w = sum(N_LOA[i] * (2 / 3) * k * p["eps"][i]
-                    * _cos(ang["ep"], p["beta"][i] - np.angle(N_LOA[i])) for i in range(3))
+            w = sum(
+                N_LOA[i]
+                * (2 / 3)
+                * k
+                * p["eps"][i]
+                * _cos(ang["ep"], p["beta"][i] - np.angle(N_LOA[i]))
+                for i in range(3)
+            )
         elif eff == "mesh_variation":
             law = p["law"][0] + p["law"][1] * tr
-            w = sum(N_LOA[i] * (2 / 3) * law * p["te"][i]
-                    * (1 + p["m_p"] * _cos(ang["ep"], i) + p["m_1"] * _cos(ec, PHI[i] + p["xi"]))
-                    * _cos(ang["em"], p["psi"][i]) for i in range(3))
+            w = sum(
+                N_LOA[i]
+                * (2 / 3)
+                * law
+                * p["te"][i]
+                * (1 + p["m_p"] * _cos(ang["ep"], i) + p["m_1"] * _cos(ec, PHI[i] + p["xi"]))
+                * _cos(ang["em"], p["psi"][i])
+                for i in range(3)
+            )
         elif eff == "planet_position_error":
             j = p["planet"]
             w = np.full(hz.shape, N_LOA[j] * (2 / 3) * p["e"] * np.cos(ALPHA))
@@ -362,6 +456,7 @@ def _load_terms(par: dict, ang: dict, op: dict, effects) -> tuple:
 
 # ---------------------------------------------------------------- float dynamics
 
+
 def float_response(u: np.ndarray, dyn: dict, tr: float, rpm: float) -> np.ndarray:
     """2-DOF floating-sun response (complex um) to the kinematic demand u (complex um).
 
@@ -401,6 +496,7 @@ def float_response(u: np.ndarray, dyn: dict, tr: float, rpm: float) -> np.ndarra
 
 
 # ---------------------------------------------------------------- out-of-catalogue effects
+
 
 def _ooc(name: str, par: dict, ang: dict, op: dict, t: np.ndarray, rng) -> tuple:
     """(demand through the float, direct probe reading) of an out-of-catalogue effect."""
@@ -444,8 +540,10 @@ def _noise(rng, n: int) -> np.ndarray:
         r, f0 = rng.uniform(0.97, 0.99), rng.uniform(0.5, 2.0)
         ar2 = lfilter([1.0], [1, -2 * r * np.cos(2 * np.pi * f0 / FS), r * r], rng.normal(size=n))
         ar2 *= rng.uniform(0.15, 0.25) / np.std(ar2)
-        pink = sum(lfilter([1.0], [1, -pole], rng.normal(size=n)) * np.sqrt(1 - pole**2)
-                   for pole in (0.9, 0.99, 0.999))
+        pink = sum(
+            lfilter([1.0], [1, -pole], rng.normal(size=n)) * np.sqrt(1 - pole**2)
+            for pole in (0.9, 0.99, 0.999)
+        )
         pink *= rng.uniform(0.1, 0.2) / np.std(pink)
         out.append(ar2 + pink + rng.normal(0, rng.uniform(0.15, 0.3), n))
     return out[0] + 1j * out[1]
@@ -459,8 +557,10 @@ def _rms(w: np.ndarray, ac: bool = False) -> float:
 
 # ---------------------------------------------------------------- writing
 
-def _write_run(path: Path, source: str, op: dict, t, y_um, z_um, rpm, torque, bend, f_n, case,
-               desc) -> None:
+
+def _write_run(
+    path: Path, source: str, op: dict, t, y_um, z_um, rpm, torque, bend, f_n, case, desc
+) -> None:
     import h5py
 
     si = source == "simulated"  # the model exports SI, the rig's exporter um / kN m / kN
@@ -468,43 +568,91 @@ def _write_run(path: Path, source: str, op: dict, t, y_um, z_um, rpm, torque, be
     m_fac, m_unit = (1.0, "N·m") if si else (1e-3, "kN·m")
     f_fac, f_unit = (1.0, "N") if si else (1e-3, "kN")
     with h5py.File(path, "w") as h:
-        h.attrs.update({"format": "orbitsr-run", "format_version": 1, "sample_rate_hz": FS,
-                        "source": source, "non_torque_load_kN": float(op["non_torque_load_kN"]),
-                        "test_case": f"{op['torque_kNm']:.0f} kN·m, "
-                                     f"{op['non_torque_load_kN']:+.0f} kN, {case}",
-                        "description": desc})
+        h.attrs.update(
+            {
+                "format": "orbitsr-run",
+                "format_version": 1,
+                "sample_rate_hz": FS,
+                "source": source,
+                "non_torque_load_kN": float(op["non_torque_load_kN"]),
+                "test_case": f"{op['torque_kNm']:.0f} kN·m, "
+                f"{op['non_torque_load_kN']:+.0f} kN, {case}",
+                "description": desc,
+            }
+        )
         g = h.create_group("gearbox")
-        g.attrs.update({"ring_teeth": Z_RING, "planet_teeth": Z_PLANET, "sun_teeth": Z_SUN,
-                        "n_planets": N_PLANETS, "pressure_angle_deg": 20.0,
-                        "planet_angles_deg": np.rad2deg(PHI), "planet_names": ["A", "B", "C"]})
+        g.attrs.update(
+            {
+                "ring_teeth": Z_RING,
+                "planet_teeth": Z_PLANET,
+                "sun_teeth": Z_SUN,
+                "n_planets": N_PLANETS,
+                "pressure_angle_deg": 20.0,
+                "planet_angles_deg": [0.0, 120.0, 240.0],
+                "planet_names": ["A", "B", "C"],
+            }
+        )
         sun = h.create_group("sun")
         sun.attrs["frame"] = "carrier"
         for name, arr in (("y", y_um), ("z", z_um)):
-            sun.create_dataset(name, data=np.asarray(arr * s_len, np.float64)).attrs["units"] = s_unit
+            sun.create_dataset(name, data=np.asarray(arr * s_len, np.float64)).attrs["units"] = (
+                s_unit
+            )
         h.create_dataset("speed/main_shaft", data=rpm.astype(np.float32)).attrs["units"] = "rpm"
         h.create_dataset("time", data=t).attrs["units"] = "s"
         ld = h.create_group("loads")
         ld.attrs["bending_frame"] = "rotating"
         for name, arr in (("torque", torque), ("bending_y", bend.real), ("bending_z", bend.imag)):
             ld.create_dataset(name, data=(arr * m_fac).astype(np.float32)).attrs["units"] = m_unit
-        h.create_dataset("planet_bearing/tangential",
-                         data=(f_n * f_fac).astype(np.float32)).attrs["units"] = f_unit
+        h.create_dataset("planet_bearing/tangential", data=(f_n * f_fac).astype(np.float32)).attrs[
+            "units"
+        ] = f_unit
+
+
+# ---------------------------------------------------------------- line bookkeeping
+
+
+def catalogued_orders() -> np.ndarray:
+    """Carrier-frame orders (x carrier speed) where catalogued effects put lines."""
+    spin, sun2 = abs(SPIN_RATIO), 2 * SUN_RATIO
+    base = [0, 1, 2, 4, 6, 8, spin, 2 * spin, sun2, 2 * sun2]
+    mesh = [Z_RING + s for s in (0, -1, 1, -spin, spin, -2 * spin, 2 * spin)]
+    return np.array(sorted(base + mesh))
+
+
+def ooc_lines(name: str, rpm: float) -> tuple:
+    """(orders, fixed frequencies in Hz) of an out-of-catalogue effect's lines."""
+    if name == "probe_target_runout":
+        return np.array([SUN_RATIO - 1, 3 * (SUN_RATIO - 1)]), np.array([])
+    if name == "mains_pickup_40hz":
+        return np.array([]), np.array([40.0])
+    if name == "housing_mode_19hz":
+        return np.array([]), np.array([19.3])
+    if name == "planet_bearing_spall":
+        return SPALL_ORDER * np.arange(1, 5), np.array([])
+    raise KeyError(name)
 
 
 # ---------------------------------------------------------------- one case
+
 
 def _case_params(seed: int) -> tuple:
     """Rig, model and case-level draws of one seed (the same gearbox for every case)."""
     rng = np.random.default_rng(seed)
     rig = _rig_params(rng)
     u, tau = rng.uniform, 2 * np.pi
-    rig["ooc"] = {"target": (u(4, 6), u(1.5, 2.5), u(0, tau), u(0, tau)),
-                  "mains": (u(4.5, 6), u(0, tau)), "housing": u(6.5, 8.5),
-                  "spall": (int(rng.integers(3)), u(4, 6), u(0, tau, 4))}
+    rig["ooc"] = {
+        "target": (u(4, 6), u(1.5, 2.5), u(0, tau), u(0, tau)),
+        "mains": (u(4.5, 6), u(0, tau)),
+        "housing": u(6.5, 8.5),
+        "spall": (int(rng.integers(3)), u(4, 6), u(0, tau, 4)),
+    }
     sim = _model_params(rig, rng)
-    extra = {"offset_rad": float(np.deg2rad(u(3, 6)) * rng.choice([-1, 1])),
-             "spurious": (u(3, 4.5), u(1.5, 2.5), u(0.8, 1.2), u(0, tau, 3)),
-             "gauge_cal": 1 + rng.normal(0, 0.02, (3, 2, 2))}
+    extra = {
+        "offset_rad": float(np.deg2rad(u(3, 6)) * rng.choice([-1, 1])),
+        "spurious": (u(3, 4.5), u(1.5, 2.5), u(0.8, 1.2), u(0, tau, 3)),
+        "gauge_cal": 1 + rng.normal(0, 0.02, (3, 2, 2)),
+    }
     return rig, sim, extra
 
 
@@ -512,8 +660,11 @@ def _spurious(extra: dict, sim: dict, ang: dict, op: dict) -> np.ndarray:
     a4, a6, a8, ph = extra["spurious"]
     g = abs(_op_scalars(op, sim)["gam"]) / sim["gear_coupling_misalignment"]["g0"]
     c = ang["c"]
-    return g * (a4 * np.exp(1j * (4 * c + ph[0])) + a6 * np.exp(-1j * (6 * c + ph[1]))
-                + a8 * np.exp(1j * (8 * c + ph[2])))
+    return g * (
+        a4 * np.exp(1j * (4 * c + ph[0]))
+        + a6 * np.exp(-1j * (6 * c + ph[1]))
+        + a8 * np.exp(1j * (8 * c + ph[2]))
+    )
 
 
 def _loads(par, ang, op, effects, torque, w_gc, cal, rng) -> tuple:
@@ -534,20 +685,34 @@ def _loads(par, ang, op, effects, torque, w_gc, cal, rng) -> tuple:
 def _describe(case: str, extra: dict) -> tuple:
     kind = case_kind(case)
     if kind == "missing_effect":
-        e = case[len("missing_"):]
+        e = case[len("missing_") :]
         return e, True, None, f"The model lacks {e} entirely; the rig has it."
     if kind == "parameter_error":
         e, f = PARAM_CASES[case]
         return None, True, {"effect": e, "factor": f}, f"The model has {e} sized x{f}."
     if kind == "offset_only":
-        return None, True, None, (f"The model's carrier angle (and every angle derived from it) "
-                                  f"is offset by {np.rad2deg(extra['offset_rad']):+.2f} deg.")
+        return (
+            None,
+            True,
+            None,
+            (
+                f"The model's carrier angle (and every angle derived from it) "
+                f"is offset by {np.rad2deg(extra['offset_rad']):+.2f} deg."
+            ),
+        )
     if kind == "spurious_only":
-        return None, True, None, ("The model rings at 4p/6p/8p (an under-damped coupling "
-                                  "response, amplitude ~ misalignment) that the rig damps.")
+        return (
+            None,
+            True,
+            None,
+            (
+                "The model rings at 4p/6p/8p (an under-damped coupling "
+                "response, amplitude ~ misalignment) that the rig damps."
+            ),
+        )
     if kind == "control":
         return None, True, None, "Only the ordinary model-form errors."
-    o = case[len("ooc_"):]
+    o = case[len("ooc_") :]
     return o, False, None, OOC_DOC[o]
 
 
@@ -566,8 +731,9 @@ OOC_DOC = {
 }
 
 
-def make_case(out_dir: Path, case: str, seed: int, seconds: float = 300.0,
-              points: int = 9) -> Path:
+def make_case(
+    out_dir: Path, case: str, seed: int, seconds: float = 300.0, points: int = 9
+) -> Path:
     """Write one case (measured + simulated runs for every point, truth.json); return its dir."""
     if case not in CASES:
         raise ValueError(f"case: expected one of {CASES}, got {case!r}")
@@ -584,7 +750,7 @@ def make_case(out_dir: Path, case: str, seed: int, seconds: float = 300.0,
     case_dir = Path(out_dir) / f"{case}_s{seed}"
     for side in ("measured", "simulated"):
         (case_dir / side).mkdir(parents=True, exist_ok=True)
-    n, n_pre = int(round(seconds * FS)), int(PRE_ROLL_S * FS)
+    n, n_pre = round(seconds * FS), int(PRE_ROLL_S * FS)
     ops = plan(points)
     acc: dict[str, list] = {k: [] for k in ("w", "w_ac", "mf", "mf_ac", "gap", "noise", "fmode")}
     for k, op in enumerate(ops):
@@ -604,8 +770,9 @@ def make_case(out_dir: Path, case: str, seed: int, seconds: float = 300.0,
             else:  # every size key enters its demand linearly: no need to recompute
                 dem_case = {e: dem_ref[e] for e in case_effects}
                 if mis_sized:
-                    dem_case[mis_sized["effect"]] = dem_case[mis_sized["effect"]] * mis_sized[
-                        "factor"]
+                    dem_case[mis_sized["effect"]] = (
+                        dem_case[mis_sized["effect"]] * mis_sized["factor"]
+                    )
             x_sim = float_response(sum(dem_case.values()), sim["dyn"], tr, rpm0)
         else:
             dem_case, x_sim = dem_ref, x_ref
@@ -629,37 +796,81 @@ def make_case(out_dir: Path, case: str, seed: int, seconds: float = 300.0,
         acc["w_ac"].append(_rms(x_w, ac=True))
         acc["mf"].append(_rms(x_rig[win] - x_ref[win]))
         acc["mf_ac"].append(_rms(x_rig[win] - x_ref[win], ac=True))
-        acc["gap"].append(_rms(x_w) if kind in ("missing_effect", "out_of_catalogue")
-                          else _rms(x_sim[win] - x_ref[win]))
+        acc["gap"].append(
+            _rms(x_w)
+            if kind in ("missing_effect", "out_of_catalogue")
+            else _rms(x_sim[win] - x_ref[win])
+        )
         acc["noise"].append(_rms(noise))
-        acc["fmode"].append([round(rig["dyn"]["fy"] * max(tr, 0.2) ** 0.25, 3),
-                             round(rig["dyn"]["fz"] * max(tr, 0.2) ** 0.25, 3)])
+        acc["fmode"].append(
+            [
+                round(rig["dyn"]["fy"] * max(tr, 0.2) ** 0.25, 3),
+                round(rig["dyn"]["fz"] * max(tr, 0.2) ** 0.25, 3),
+            ]
+        )
         torque = op["torque_kNm"] * 1e3 * (1 + 0.8 * np.roll(ripple, 20))
         cal = extra["gauge_cal"]
         gc = "gear_coupling_misalignment"
         f_m, b_m = _loads(rig, ang, op, EFFECTS, torque, dem[gc], cal, rng_pt)
-        f_s, b_s = _loads(sim_case, ang_case, op, case_effects, torque,
-                          dem_case.get(gc, np.zeros(n + n_pre)), np.ones((3, 2, 2)), None)
+        f_s, b_s = _loads(
+            sim_case,
+            ang_case,
+            op,
+            case_effects,
+            torque,
+            dem_case.get(gc, np.zeros(n + n_pre)),
+            np.ones((3, 2, 2)),
+            None,
+        )
         rpm_meas = rpm + rng_pt.normal(0, 0.005, rpm.size)
         tq_meas = torque + rng_pt.normal(0, 300.0, torque.size)
         label = f"chaingen {case} seed {seed}"
-        _write_run(case_dir / "measured" / op["file"], "measured", op, t[win], meas.real,
-                   meas.imag, rpm_meas[win], tq_meas[win], b_m[win], f_m[win], case,
-                   f"{label}: rig (all physics, probe noise)")
-        _write_run(case_dir / "simulated" / op["file"], "simulated", op, t[win],
-                   x_sim[win].real, x_sim[win].imag, rpm[win], torque[win], b_s[win], f_s[win],
-                   case, f"{label}: engineer's model")
+        _write_run(
+            case_dir / "measured" / op["file"],
+            "measured",
+            op,
+            t[win],
+            meas.real,
+            meas.imag,
+            rpm_meas[win],
+            tq_meas[win],
+            b_m[win],
+            f_m[win],
+            case,
+            f"{label}: rig (all physics, probe noise)",
+        )
+        _write_run(
+            case_dir / "simulated" / op["file"],
+            "simulated",
+            op,
+            t[win],
+            x_sim[win].real,
+            x_sim[win].imag,
+            rpm[win],
+            torque[win],
+            b_s[win],
+            f_s[win],
+            case,
+            f"{label}: engineer's model",
+        )
     w, mf = np.array(acc["w"]), np.array(acc["mf"])
     truth = {
-        "generator": GENERATOR, "case": case, "kind": kind, "withheld": withheld,
-        "catalogued": catalogued, "mis_sized": mis_sized, "offset_rad": offset, "points": ops,
+        "generator": GENERATOR,
+        "case": case,
+        "kind": kind,
+        "withheld": withheld,
+        "catalogued": catalogued,
+        "mis_sized": mis_sized,
+        "offset_rad": offset,
+        "points": ops,
         "withheld_rms_um": [round(x, 4) for x in w],
         "model_form_rms_um": [round(x, 4) for x in mf],
         "noise_rms_um": round(float(np.mean(acc["noise"])), 4),
         "description": desc,
-        "seed": seed, "seconds": seconds,
+        "seed": seed,
+        "seconds": seconds,
         "rms_definition": "vector RMS sqrt(mean(y^2+z^2)) in um over the written record, "
-                          "mean included; *_ac_um: mean removed",
+        "mean included; *_ac_um: mean removed",
         "withheld_ac_rms_um": [round(x, 4) for x in acc["w_ac"]],
         "model_form_ac_rms_um": [round(x, 4) for x in acc["mf_ac"]],
         "deliberate_gap_rms_um": [round(x, 4) for x in acc["gap"]],
@@ -667,22 +878,27 @@ def make_case(out_dir: Path, case: str, seed: int, seconds: float = 300.0,
         "noise_rms_per_point_um": [round(x, 4) for x in acc["noise"]],
         "float_mode_hz_rig": acc["fmode"],
         "pin_error_planet": "ABC"[rig["planet_position_error"]["planet"]],
-        "sides": {"measured": "um, rpm, kN·m, kN; probe noise; speed ripple",
-                  "simulated": "m, rpm, N·m, N; noise-free; same speed/torque input"},
+        "sides": {
+            "measured": "um, rpm, kN·m, kN; probe noise; speed ripple",
+            "simulated": "m, rpm, N·m, N; noise-free; same speed/torque input",
+        },
     }
     (case_dir / "truth.json").write_text(json.dumps(truth, indent=1))
     return case_dir
 
 
-def make_suite(out_dir: Path, seeds: int = 1, seconds: float = 300.0,
-               points: int = 9) -> list[Path]:
+def make_suite(
+    out_dir: Path, seeds: int = 1, seconds: float = 300.0, points: int = 9
+) -> list[Path]:
     """Write every case for seeds 0..seeds-1; return the case directories."""
     return [make_case(Path(out_dir), c, s, seconds, points) for s in range(seeds) for c in CASES]
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description="chaingen: kinematic-chain + dynamic-sun "
-                                 "gap-benchmark campaigns (run-format v1)")
+    ap = argparse.ArgumentParser(
+        description="chaingen: kinematic-chain + dynamic-sun "
+        "gap-benchmark campaigns (run-format v1)"
+    )
     ap.add_argument("--out", required=True, type=Path)
     ap.add_argument("--seeds", type=int, default=1)
     ap.add_argument("--seconds", type=float, default=300.0)
