@@ -56,7 +56,7 @@ sun by (2/3) sum_i n_i delta_i (three equispaced planets: sum n_i n_i^T = 1.5 I)
   (~ T^0.5 M_r/(M_r + 100 kN m)).
 
 The floating sun then responds to the summed demand through a 2-DOF mass-spring-damper in
-the rotating carrier frame (anisotropic: f_y ~ 16.5 Hz, f_z ~ 19 Hz at rated torque, scaling
+the rotating carrier frame (anisotropic: f_y ~ 18 Hz, f_z ~ 21 Hz at rated torque, scaling
 with T^(1/4) because the mesh centring stiffens, damping 5-7 %, cross stiffness, Coriolis and
 centrifugal terms of the carrier's mean spin), integrated in time by an exact first-order-hold
 modal recursion (scipy.signal.lfilter per mode).  Lines near the mode (mesh lines at low
@@ -69,9 +69,9 @@ RMS.  Units differ between sides on purpose (rig exporter: um, kN m, kN; model: 
 
 Model form of the engineer's model (every case): each effect's size 2.5 % (sigma) off and
 its phases 0.02 rad off, slightly different load laws (gravity exponent -0.29, runout
-softening 0.5, spline saturation torque x 1.1, crowning angle x 1.03, coupling exponent
-0.63, bearing clearance x 1.05, torque-arm exponent 0.75, TE law 0.62 + 0.38 T/T_r),
-float-mode frequencies 1.5 % off, damping x 1.2, no Coriolis term, loads without noise.
+softening 0.5, spline saturation torque x 1.1, crowning angle x 1.02, coupling exponent
+0.63, bearing clearance x 1.03, torque-arm exponent 0.75, TE law 0.62 + 0.38 T/T_r),
+float-mode frequencies 1 % off (at most 2 %), damping x 1.2, no Coriolis term, loads without noise.
 
 Cases (``CASES``): one ``missing_<effect>`` per catalogue effect (the simulation lacks it),
 ``param_carrier_runout_x1.4`` and ``param_planet_runout_x0.5`` (parameter_error),
@@ -180,7 +180,7 @@ def plan(points: int) -> list[dict]:
 
 def _rig_params(rng: np.random.Generator) -> dict:
     u, tau = rng.uniform, 2 * np.pi
-    return {
+    par = {
         "carrier_runout": {"e": u(11, 15), "beta": u(0, tau), "soft": 0.12},
         "gravity": {"g_sun": u(5, 7), "g_shaft": u(2, 3), "expo": -1 / 3, "ang": 0.0},
         "main_shaft_bending": {
@@ -190,7 +190,7 @@ def _rig_params(rng: np.random.Generator) -> dict:
             "psi": u(-0.4, 0.4),
         },
         "structural_flexibility": {
-            "s_t": u(5, 7),
+            "s_t": u(6, 8),
             "expo": 0.7,
             "psi_t": u(-0.3, 0.3),
             "s_m": u(3, 4.5),
@@ -201,7 +201,7 @@ def _rig_params(rng: np.random.Generator) -> dict:
             "expo": 0.6,
             "g0": u(0.25, 0.35),
             "chi0": u(0.3, 0.8),
-            "c_n": 0.6 / 200,
+            "c_n": 0.5 / 200,
             "g_c": 0.45,
             "rho": u(0.3, 0.6),
             "kappa": u(0, tau),
@@ -233,29 +233,36 @@ def _rig_params(rng: np.random.Generator) -> dict:
             "kgamma_rated": u(0.07, 0.1),
         },
         "row_load_asymmetry": {
-            "r0": u(5.5, 7),
+            "r0": u(6.5, 8),
             "a0": 0.065,
             "a1": u(0.02, 0.035),
             "xi": u(0, tau),
         },
         "dyn": {
-            "fy": 16.5 * u(0.97, 1.03),
-            "fz": 19.0 * u(0.97, 1.03),
+            "fy": 18.0 * u(0.97, 1.03),
+            "fz": 21.0 * u(0.97, 1.03),
             "zy": u(0.05, 0.06),
             "zz": u(0.06, 0.07),
             "cross": 0.06,
             "coriolis": True,
         },
     }
+    # Equal in-phase TEs cancel at the sun (sum n_i = 0): size the per-planet TEs so that
+    # their *difference* (what moves the sun) has a drawn RMS demand, not a chance one.
+    mv = par["mesh_variation"]
+    a = mv["te"] * np.exp(1j * mv["psi"])
+    net = np.sqrt(abs(np.sum(N_LOA * a)) ** 2 + abs(np.sum(N_LOA * a.conj())) ** 2) / 3
+    mv["te"] = mv["te"] * u(14, 17) / net
+    return par
 
 
 _LAW_DIFF = {  # the engineer's slightly different load laws (model form, not causes)
     ("gravity", "expo"): -0.29,
     ("planet_runout", "soft"): 0.5,
     ("sun_spline_coupling", "t_s"): 0.35 * 1.1,
-    ("gear_coupling_misalignment", "g_c"): 0.45 * 1.03,
+    ("gear_coupling_misalignment", "g_c"): 0.45 * 1.02,
     ("gear_coupling_misalignment", "expo"): 0.63,
-    ("main_shaft_bending", "m_cl"): 150e3 * 1.05,
+    ("main_shaft_bending", "m_cl"): 150e3 * 1.03,
     ("structural_flexibility", "expo"): 0.75,
     ("mesh_variation", "law"): (0.62, 0.38),
 }
@@ -298,8 +305,8 @@ def _model_params(rig: dict, rng: np.random.Generator) -> dict:
     for (eff, key), val in _LAW_DIFF.items():
         sim[eff][key] = val
     d = sim["dyn"]
-    d["fy"] *= 1 + np.clip(rng.normal(0, 0.015), -0.04, 0.04)
-    d["fz"] *= 1 + np.clip(rng.normal(0, 0.015), -0.04, 0.04)
+    d["fy"] *= 1 + np.clip(rng.normal(0, 0.01), -0.02, 0.02)
+    d["fz"] *= 1 + np.clip(rng.normal(0, 0.01), -0.02, 0.02)
     d["zy"] *= 1.2
     d["zz"] *= 1.2
     d["coriolis"] = False
@@ -643,8 +650,8 @@ def _case_params(seed: int) -> tuple:
     u, tau = rng.uniform, 2 * np.pi
     rig["ooc"] = {
         "target": (u(4, 6), u(1.5, 2.5), u(0, tau), u(0, tau)),
-        "mains": (u(4.5, 6), u(0, tau)),
-        "housing": u(6.5, 8.5),
+        "mains": (u(6, 8), u(0, tau)),
+        "housing": u(8, 10),
         "spall": (int(rng.integers(3)), u(4, 6), u(0, tau, 4)),
     }
     sim = _model_params(rig, rng)
@@ -878,6 +885,9 @@ def make_case(
         "noise_rms_per_point_um": [round(x, 4) for x in acc["noise"]],
         "float_mode_hz_rig": acc["fmode"],
         "pin_error_planet": "ABC"[rig["planet_position_error"]["planet"]],
+        "pin_error_kgamma_minus_1_at_rated": round(
+            float(rig["planet_position_error"]["kgamma_rated"]), 5
+        ),
         "sides": {
             "measured": "um, rpm, kN·m, kN; probe noise; speed ripple",
             "simulated": "m, rpm, N·m, N; noise-free; same speed/torque input",

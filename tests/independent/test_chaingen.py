@@ -237,19 +237,25 @@ def test_sizes_are_realistic(suite):
 
 
 def test_planet_position_error_load_excess_falls_as_one_over_torque(suite):
-    """K_gamma - 1 of the pin-error planet times torque is a constant (dF fixed in N), and
-    the model that lacks the error shares the load equally."""
+    """K_gamma of the pin-error planet is a + b / T with b = (K_gamma - 1 at rated) x 360 kN m
+    (the excess dF is fixed in N); a = 1 up to the gauges' 2 % calibration.  The model that
+    lacks the error shares the load equally."""
     d = suite["missing_planet_position_error"]
     t = _truth(d)
     j = "ABC".index(t["pin_error_planet"])
-    prod = []
+    kg, inv_t = [], []
     for p in t["points"]:
-        f = _read(d / "measured" / p["file"])["f"].mean(axis=0).sum(axis=(1, 2))
-        prod.append((3 * f[j] / f.sum() - 1) * p["torque_kNm"])
+        r = _read(d / "measured" / p["file"])
+        th = _theta(r["rpm"], r["fs"])
+        whole = th < 2 * np.pi * np.floor(th[-1] / (2 * np.pi))  # whole revolutions: no 1p bias
+        f = r["f"][whole].mean(axis=0).sum(axis=(1, 2))
+        kg.append(3 * f[j] / f.sum())
+        inv_t.append(1 / p["torque_kNm"])
         fs = _read(d / "simulated" / p["file"])["f"].mean(axis=0).sum(axis=(1, 2))
         assert 3 * fs[j] / fs.sum() == pytest.approx(1.0, abs=0.01)
-    assert np.std(prod) / np.mean(prod) < 0.05
-    assert 0.07 * 360 * 0.95 < np.mean(prod) < 0.1 * 360 * 1.05
+    b, a = np.polyfit(inv_t, kg, 1)
+    assert b == pytest.approx(t["pin_error_kgamma_minus_1_at_rated"] * 360, rel=0.08)
+    assert a == pytest.approx(1.0, abs=0.04)
 
 
 def test_upwind_rows_carry_about_30_percent_more_at_rated(suite):
