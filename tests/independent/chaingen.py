@@ -48,6 +48,8 @@ sun by (2/3) sum_i n_i delta_i (three equispaced planets: sum n_i n_i^T = 1.5 I)
   on its line of action; response softening with load (1.6 / (1 + 0.6 T/T_r)).
 * mesh_variation: transmission-error differences between planets at 99 theta_c, amplitude
   (0.6 + 0.4 T/T_r) TE_i, modulated by planet spin and the 1p load cycle (sidebands).
+  Equal in-phase TEs cancel at the sun (sum n_i = 0), so the TE_i are sized such that their
+  planet-to-planet difference makes a 14-17 um RMS demand at rated torque.
 * planet_position_error: tangential pinhole error e of one planet: a static sun offset
   (2/3) n_j e cos(alpha) in the carrier frame and a load excess dF = k e on that planet, so
   K_gamma - 1 falls as 1/T.
@@ -59,19 +61,22 @@ The floating sun then responds to the summed demand through a 2-DOF mass-spring-
 the rotating carrier frame (anisotropic: f_y ~ 18 Hz, f_z ~ 21 Hz at rated torque, scaling
 with T^(1/4) because the mesh centring stiffens, damping 5-7 %, cross stiffness, Coriolis and
 centrifugal terms of the carrier's mean spin), integrated in time by an exact first-order-hold
-modal recursion (scipy.signal.lfilter per mode).  Lines near the mode (mesh lines at low
-speed, the 4 x sun spline line, the spall harmonics) are amplified and phase-shifted by an
-amount that changes with speed and torque: a linear phasor model has no such mode.
+modal recursion (scipy.signal.lfilter per mode).  The mode sits between 2p and the mesh:
+the mesh lines (24-36 Hz) lie just above it, so their response is phase-inverted and its
+gain changes with speed and torque (0.2-0.3 at 22.1 rpm, 0.5-0.8 at 14.7 rpm, seed 0);
+the 4 x sun spline line below it is amplified x1.1-1.3 and the spall's second harmonic,
+which crosses it, x2-7 with a 15-140 deg lag.
 
 Measured side only: speed ripple 1-2.5 % (slow sum of sines; torque ripple follows), probe
-noise = AR(2) coloured + approximately 1/f (three AR(1) stages) + white, ~0.4-0.7 um vector
+noise = AR(2) coloured + approximately 1/f (three AR(1) stages) + white, ~0.4-0.6 um vector
 RMS.  Units differ between sides on purpose (rig exporter: um, kN m, kN; model: SI).
 
 Model form of the engineer's model (every case): each effect's size 2.5 % (sigma) off and
 its phases 0.02 rad off, slightly different load laws (gravity exponent -0.29, runout
 softening 0.5, spline saturation torque x 1.1, crowning angle x 1.02, coupling exponent
 0.63, bearing clearance x 1.03, torque-arm exponent 0.75, TE law 0.62 + 0.38 T/T_r),
-float-mode frequencies 1 % off (at most 2 %), damping x 1.2, no Coriolis term, loads without noise.
+float-mode frequencies 1 % off (at most 2 %), damping x 1.2, no Coriolis term, noise-free
+loads and orbit, driven by the rig's speed and torque.
 
 Cases (``CASES``): one ``missing_<effect>`` per catalogue effect (the simulation lacks it),
 ``param_carrier_runout_x1.4`` and ``param_planet_runout_x0.5`` (parameter_error),
@@ -84,9 +89,33 @@ rung up by broadband mesh roughness (narrow-band random, ~ T^1.2), and an inner-
 on one planet bearing (roller-pass order 26.09p and harmonics, ~ load^1.5, through the
 float dynamics).
 
+What is deliberately different from a linear phasor model
+---------------------------------------------------------
+* a resonance: every line passes a 2-DOF anisotropic, gyroscopically coupled float whose
+  frequency moves with torque, so a line's gain and phase change from point to point in a
+  way no fixed phasor (or phasor x load law) reproduces;
+* nonlinear load laws: T^(-1/3) gravity sag, tanh main-bearing clearance, T^0.7 torque arms,
+  T^0.6 x cubic crowning law of the coupling, tanh(T) spline saturation, 1/(1 + 0.6 T)
+  runout softening, 1/T load-share excess, T^0.5 M_r/(M_r + M_0) pin tilt;
+* the coupling's phase turns with 2 x the misalignment direction (set by the non-torque
+  load); its lines and the spline's are elliptical (forward + backward components);
+* one-line-per-effect fails: five effects share the backward 1p line and are told apart
+  only by their operating-point scaling; the structural one also has a forward 1p part;
+* the rig's speed ripples (1-2.5 %); every angle is the integral of that speed, so shaft-
+  locked lines smear in a fixed-frequency analysis but not in the angle domain.
+
+Output layout: ``OUT/<case>_s<seed>/{measured,simulated}/p<k>.h5`` and ``truth.json``
+(``truth["case"]`` is the bare case name, ``truth["seed"]`` the seed).  Every draw comes
+from ``np.random.default_rng(seed)`` (gearbox, model, case-level sizes) and
+``np.random.default_rng([seed, point])`` (speed ripple, noise), so the measured side is the
+same rig in every catalogue case of a seed.
+
 RMS convention (truth.json): vector RMS sqrt(mean(y^2 + z^2)) in um over the record,
 *including* the mean (a pin error is a static offset in the carrier frame); the mean-removed
-values are given as ``*_ac_um``.
+values are given as ``*_ac_um``.  ``model_form_rms_um`` is rig minus model with nothing
+withheld (noise-free); ``deliberate_gap_rms_um`` is the withheld effect's RMS (missing / out-
+of-catalogue) or the RMS of the deliberate change (mis-sizing, offset, spurious lines), and
+``gap_to_model_form_ratio`` their quotient per point.
 """
 
 from __future__ import annotations
@@ -882,6 +911,7 @@ def make_case(
         "model_form_ac_rms_um": [round(x, 4) for x in acc["mf_ac"]],
         "deliberate_gap_rms_um": [round(x, 4) for x in acc["gap"]],
         "gap_to_model_form_ratio": [round(g / m, 3) for g, m in zip(acc["gap"], mf, strict=True)],
+        "gap_to_model_form_ratio_min": round(float(np.min(np.array(acc["gap"]) / mf)), 3),
         "noise_rms_per_point_um": [round(x, 4) for x in acc["noise"]],
         "float_mode_hz_rig": acc["fmode"],
         "pin_error_planet": "ABC"[rig["planet_position_error"]["planet"]],
