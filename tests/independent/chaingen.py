@@ -51,7 +51,8 @@ sun by (2/3) sum_i n_i delta_i (three equispaced planets: sum n_i n_i^T = 1.5 I)
   Equal in-phase TEs cancel at the sun (sum n_i = 0), so the TE_i are sized such that their
   planet-to-planet difference makes a 14-17 um RMS demand at rated torque.
 * planet_position_error: tangential pinhole error e of one planet: a static sun offset
-  (2/3) n_j e cos(alpha) in the carrier frame and a load excess dF = k e on that planet, so
+  (2/3) n_j e cos(alpha) in the carrier frame and a load excess dF = k_res e cos(alpha) on
+  that planet (the residual stiffness the float leaves), so
   K_gamma - 1 falls as 1/T.
 * row_load_asymmetry: upwind/downwind row split 0.5 +/- a(t), a = 0.065 (T/T_r)^0.2 +
   1p cycle out of phase between rows; the cycling pin tilt moves the upwind probe plane
@@ -259,7 +260,7 @@ def _rig_params(rng: np.random.Generator) -> dict:
         "planet_position_error": {
             "e": u(13, 18),
             "planet": int(rng.integers(3)),
-            "kgamma_rated": u(0.07, 0.1),
+            "k_res": u(1.9, 2.6),  # kN/um: mesh + bearing stiffness the float leaves
         },
         "row_load_asymmetry": {
             "r0": u(6.5, 8),
@@ -304,7 +305,7 @@ _SIZE_KEYS = {
     "sun_spline_coupling": ["a0"],
     "planet_runout": ["eps"],
     "mesh_variation": ["te"],
-    "planet_position_error": ["e", "kgamma_rated"],
+    "planet_position_error": ["e", "k_res"],
     "row_load_asymmetry": ["r0", "a1"],
 }
 _PHASE_KEYS = {
@@ -456,6 +457,13 @@ def _demands(par: dict, ang: dict, op: dict, effects) -> dict:
     return out
 
 
+def _pin_excess_n(p: dict) -> float:
+    """Load excess (N) of the pin-error planet: the part of its mesh-line error e cos(alpha)
+    that the float cannot take up, times the residual stiffness; torque-independent, so
+    K_gamma - 1 falls as 1/T."""
+    return float(p["k_res"] * 1e3 * p["e"] * np.cos(ALPHA))
+
+
 def _load_terms(par: dict, ang: dict, op: dict, effects) -> tuple:
     """Relative planet-load variation (3, n), pin excess (3,) in N, row split a (3, n)."""
     s = _op_scalars(op, par)
@@ -484,7 +492,7 @@ def _load_terms(par: dict, ang: dict, op: dict, effects) -> tuple:
             row[i] = p["a0"] * tr**0.2 + p["a1"] * (m_r / 250e3) * _cos(ci, p["xi"])
     if "planet_position_error" in effects:
         p = par["planet_position_error"]
-        df = p["kgamma_rated"] * T_RATED / (3 * R_PLANET)  # N, independent of torque
+        df = _pin_excess_n(p)
         excess[:] = -df / 2
         excess[p["planet"]] = df
     return rel, excess, row
@@ -916,7 +924,7 @@ def make_case(
         "float_mode_hz_rig": acc["fmode"],
         "pin_error_planet": "ABC"[rig["planet_position_error"]["planet"]],
         "pin_error_kgamma_minus_1_at_rated": round(
-            float(rig["planet_position_error"]["kgamma_rated"]), 5
+            _pin_excess_n(rig["planet_position_error"]) * 3 * R_PLANET / T_RATED, 5
         ),
         "sides": {
             "measured": "um, rpm, kN·m, kN; probe noise; speed ripple",
