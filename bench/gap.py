@@ -1,33 +1,34 @@
-"""Gap diagnosis on pairs orbitsr's simulator did not make; writes docs/benchmarks.md.
+"""Gap diagnosis on campaigns orbitsr did not make; writes docs/benchmarks.md.
 
-Usage: ``python bench/gap.py [--seeds 2] [--seconds 300] [--keep DIR]``.
+Usage::
 
-The pairs come from ``tests/independent/phasorgen.py``, a generator written
-apart from ``orbitsr.sim`` (it does not import orbitsr): a measured run with
-every effect, white and coloured probe noise and dropouts, and a simulated run
-with one effect withheld plus ordinary model errors (the carrier runout 12 %
-too large, every line 0.05 rad late, per-line gain and phase errors and
-spurious 4p/6p lines drawn independently for every pair), or a simulation
-whose only fault is a shaft angle running behind (``offset_only``) or
-spurious under-damped lines (``spurious_only``). Training pairs at 22.1 rpm,
-held-out pairs at 14.7 rpm and another non-torque load (−200/0/+200 kN); the
-load-driven effects train at −200 (and 0) kN and are judged at +200 kN.
+    python bench/gap.py --generator forcegen [--seeds 1] [--seconds 300] [--points 9]
+    python bench/gap.py --generator chaingen
+    python bench/gap.py --generator dynamic     # orbitsr's dynamic model against its QS one
 
-Every figure is printed beside the naive baseline run on the same pairs
-(subtract the phasors, add the training difference to the held-out
-simulation; it names the line with the largest training difference):
+``forcegen`` (a time-domain quasi-static force balance) and ``chaingen`` (a
+geometric chain driving a dynamic sun) live in ``tests/independent/``; each was
+written without reading orbitsr or the other, from the run-file contract, the
+paper and the GRC facts, with its own model form (nonlinear load laws, its
+own coupling mechanism, speed ripple, coloured noise). Each case is a campaign
+of operating points measured and simulated, of one kind: one catalogued
+effect withheld, an effect mis-sized, an angle offset only, spurious model
+lines only, nothing withheld (control), or an effect outside the catalogue.
 
-- withheld effect first among the missing effects (the baseline: its
-  largest-difference line is the withheld effect's main line);
-- absolute held-out shrink 1 − after/before of the orbit gap in m (median,
-  minimum), and the same above the noise floor;
-- offset-only and spurious-only pairs named as such with no missing effect
-  recommended (the baseline names no cause: 0 %).
+Per suite it prints, beside the targets of issue 24 and the naive baseline:
+the withheld effect first; no missing effect recommended where none is
+missing; the precision of the recommended missing effects; "no catalogued
+cause" for out-of-catalogue effects; the calibration of the stated
+probabilities (reliability table, expected calibration error, Brier score);
+the median absolute test shrink (nested cross-validation), ours and the
+baseline's; and the time per campaign, with its ratio to the time the same
+campaign's decomposition alone takes (measured in the same run).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 import sys
 import tempfile
@@ -37,309 +38,236 @@ from pathlib import Path
 import numpy as np
 from _docs import update_section
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests" / "independent"))
 
-from orbitsr import open_run
-from orbitsr.diagnose import gap
-from tests.independent import phasorgen
+from orbitsr.diagnose import gap, match_campaign  # noqa: E402
+from orbitsr.io import open_run  # noqa: E402
 
-
-def main_line(case: phasorgen.Case) -> str | None:
-    """The line where the withheld effect puts most of its measured motion."""
-    contrib = case.train[0].truth["contributions"]["measured"].get(case.withheld or "", {})
-    best, size = None, 0.0
-    for label, (f, b) in contrib.items():
-        if label == "dc":
-            continue
-        e = abs(f) ** 2 + abs(b) ** 2
-        if e > size:
-            best, size = label, e
-    return best if size > (0.05e-6) ** 2 else None
-
-
-def irreducible(case: phasorgen.Case) -> float:
-    """Held-out gap left by the model's per-line random errors alone (drawn per pair), m.
-
-    What would remain if every systematic error were corrected and the withheld
-    effect added exactly: no cause can carry a per-pair random error over.
-    """
-    total = []
-    for p in case.heldout:
-        factors = p.truth["model_errors"]["line_factor"]
-        e = 0.0
-        for label, comp in p.truth["components"].items():
-            if label in factors:
-                for d in (0, 1):
-                    e += abs(comp["measured"][d] * (factors[label][d] - 1)) ** 2
-        total.append(e)
-    return float(np.sqrt(np.mean(total)))
-
-
-def _canon(label: str) -> str:
-    return {
-        "mesh_sideband_minus_1p": "mesh_sideband_minus",
-        "mesh_sideband_plus_1p": "mesh_sideband_plus",
-    }.get(label, label)
-
-
-def _row(result, name: str, kind: str, withheld: str | None, seconds: float) -> dict:
-    """One case's figures, ours beside the naive baseline's."""
-    doc = result.to_dict()
-    g, b = doc["gap"], doc["baseline"]
-    before, floor = g["heldout_before_m"], g["noise_floor_m"]
-    return {
-        "case": name,
-        "kind": kind,
-        "withheld": withheld,
-        "first_missing": result.first_missing_effect,
-        "recommended": doc["recommended"],
-        "recommended_kinds": {c["kind"] for c in doc["causes"] if c["recommended"]},
-        "before": before,
-        "after": g["heldout_after_m"],
-        "floor": floor,
-        "shrink": g["heldout_shrink"],
-        "shrink_above_floor": g["heldout_shrink_above_floor"],
-        "baseline_after": b["heldout_after_m"],
-        "baseline_shrink": b["heldout_shrink"],
-        "baseline_shrink_above_floor": (
-            (before - b["heldout_after_m"]) / (before - floor) if before > floor else 0.0
-        ),
-        "baseline_first": _canon(b["largest_difference"]),
-        "main_line": None,
-        "irreducible": float("nan"),
-        "seconds": seconds,
-    }
-
-
-def run_case(case: phasorgen.Case) -> dict:
-    t0 = time.perf_counter()
-    train = [(open_run(p.measured), open_run(p.simulated)) for p in case.train]
-    held = [(open_run(p.measured), open_run(p.simulated)) for p in case.heldout]
-    result = gap(*train[0], heldout=held, train=train[1:])
-    row = _row(result, case.name, case.kind, case.withheld, time.perf_counter() - t0)
-    row["main_line"], row["irreducible"] = main_line(case), irreducible(case)
-    missing = "missing_effect" in row["recommended_kinds"]
-    if case.kind == "offset_only":
-        row["named"] = "angle_offset" in row["recommended"] and not missing
-    elif case.kind == "spurious_only":
-        row["named"] = "spurious_in_simulation" in row["recommended_kinds"] and not missing
-    return row
-
-
-# -- the rig and its model: the dynamic model measured, the quasi-static one simulated --
-
-DYNAMIC_EFFECTS = (
+CATALOGUE = (
     "carrier_runout",
     "gravity",
-    "main_shaft_bending",
     "structural_flexibility",
+    "main_shaft_bending",
     "gear_coupling_misalignment",
+    "sun_spline_coupling",
     "planet_runout",
     "mesh_variation",
     "planet_position_error",
     "row_load_asymmetry",
 )
+NOTHING_MISSING = ("offset_only", "spurious_only", "control", "parameter_error")
+BINS = np.linspace(0.0, 1.0, 11)
 
 
-def dynamic_case(effect: str | None, seed: int, seconds: float) -> dict:
-    """Measured: orbitsr's dynamic model of grc-rated (every mechanism, 2 µm noise);
-    simulated: the quasi-static model with ``effect`` withheld (None: nothing withheld,
-    the control: what the two model forms alone differ by). Trains at 22.1 rpm,
-    -200 kN; judged at 14.7 rpm, +200 kN."""
-    from orbitsr.sim import load_case
-    from orbitsr.sim.dynamic import simulate as dynamic
-    from orbitsr.sim.model import simulate as quasi_static
+def diagnose(case_dir: Path) -> dict:
+    """One campaign diagnosed, scored against its truth."""
+    truth = json.loads((case_dir / "truth.json").read_text())
+    pairs = match_campaign(case_dir / "measured", case_dir / "simulated", open_run)
+    return score(truth, pairs)
 
-    runs = []
-    for rpm, load in ((22.1, -200.0), (14.7, 200.0)):
-        span = seconds * 22.1 / rpm
-        m_case = load_case("grc-rated")
-        s_case = load_case("grc-rated" if effect is None else f"withheld-{effect}")
-        for c in (m_case, s_case):
-            c.operating.rpm, c.operating.non_torque_load_kN = rpm, load
-        m = dynamic(m_case, seconds=span, seed=seed, probe_noise_um=2.0, truth=False).run
-        s = quasi_static(s_case, seconds=span, seed=seed).run
-        m.name, s.name = f"dyn-{effect}-{rpm}rpm.h5", f"qs-{effect}-{rpm}rpm.h5"
-        runs.append((m, s))
+
+def score(truth: dict, pairs: list) -> dict:
+    stamps: dict[str, float] = {}
     t0 = time.perf_counter()
-    result = gap(*runs[0], heldout=[runs[1]])
-    name = f"dynamic-vs-quasi-static-{effect or 'nothing-withheld'}-s{seed}"
-    kind = "control" if effect is None else "withheld"
-    return _row(result, name, kind, effect, time.perf_counter() - t0)
+
+    def progress(stage: str, done: int, total: int) -> None:
+        stamps.setdefault(stage, time.perf_counter() - t0)
+
+    result = gap(pairs=pairs, progress=progress)
+    seconds = time.perf_counter() - t0
+    ans = result.answer
+    withheld = truth.get("withheld")
+    catalogued = bool(truth.get("catalogued", True)) and withheld in CATALOGUE
+    rec = [m["effect"] for m in ans["missing_effects"]]
+    probs = {e: result.probabilities.get(e, 0.0) for e in CATALOGUE}
+    return {
+        "case": truth["case"],
+        "generator": truth.get("generator", "?"),
+        "kind": truth["kind"],
+        "withheld": withheld if catalogued else None,
+        "out_of_catalogue": withheld
+        if not catalogued and truth["kind"] == "out_of_catalogue"
+        else None,
+        "first": result.first_missing_effect,
+        "recommended": rec,
+        "p_withheld": probs.get(withheld, 0.0) if catalogued else None,
+        "probabilities": probs,
+        "no_catalogued_cause": ans["no_catalogued_cause"],
+        "before": ans["before_m"],
+        "after": ans["after_m"],
+        "after_se": ans["after_se_m"],
+        "baseline": ans["baseline_after_m"],
+        "floor": ans["noise_floor_m"],
+        "figure": ans["figure"],
+        "averaged": result.budget["total"]["after_averaged_m"],
+        "per_point": [pp["recommended"] for pp in result.budget["total"]["per_point"]],
+        "seconds": seconds,
+        "decompose_seconds": stamps.get("selecting", float("nan")),
+    }
+
+
+def _shrink(before: float, after: float) -> float:
+    return 0.0 if before <= 0 else 1.0 - after / before
+
+
+def calibration(rows: list[dict]) -> tuple[float, float, list[str]]:
+    """(expected calibration error, Brier score, reliability table lines)."""
+    p, y = [], []
+    for r in rows:
+        for e, pe in r["probabilities"].items():
+            p.append(pe)
+            y.append(1.0 if r["withheld"] == e else 0.0)
+    pa, ya = np.array(p), np.array(y)
+    if not pa.size:
+        return float("nan"), float("nan"), []
+    idx = np.clip(np.digitize(pa, BINS) - 1, 0, len(BINS) - 2)
+    ece, lines = 0.0, ["| stated p | causes | mean stated | right |", "|---|---|---|---|"]
+    for b in range(len(BINS) - 1):
+        sel = idx == b
+        if not sel.any():
+            continue
+        mp, fr = float(pa[sel].mean()), float(ya[sel].mean())
+        ece += sel.sum() / pa.size * abs(mp - fr)
+        lines.append(
+            f"| {BINS[b]:.1f}–{BINS[b + 1]:.1f} | {int(sel.sum())} | {mp:.3f} | {fr:.3f} |"
+        )
+    return float(ece), float(np.mean((pa - ya) ** 2)), lines
 
 
 def summarise(rows: list[dict]) -> tuple[str, list[str]]:
-    withheld = [r for r in rows if r["kind"] == "withheld"]
-    special = [r for r in rows if r["kind"] not in ("withheld", "control")]
-    first = sum(r["first_missing"] == r["withheld"] for r in withheld)
-    among = sum(r["withheld"] in r["recommended"] for r in withheld)
-    base_first = sum(
-        r["main_line"] is not None and r["baseline_first"] == r["main_line"] for r in withheld
-    )
-    named = sum(bool(r.get("named")) for r in special)
-    ours = [r["shrink"] for r in withheld]
-    base = [r["baseline_shrink"] for r in withheld]
-    ours_f = [r["shrink_above_floor"] for r in withheld]
-    base_f = [r["baseline_shrink_above_floor"] for r in withheld]
-    nw, ns = max(len(withheld), 1), len(special)
-    ours = ours or [0.0]
-    base = base or [0.0]
-    ours_f = ours_f or [0.0]
-    base_f = base_f or [0.0]
-    scored = any(r["main_line"] is not None for r in withheld)
-    base_cell = f"{base_first}/{nw} ({100 * base_first / nw:.0f} %)" if scored else "not scored"
+    withheld = [r for r in rows if r["withheld"] is not None and r["kind"] == "missing_effect"]
+    clean = [r for r in rows if r["kind"] in NOTHING_MISSING]
+    ooc = [r for r in rows if r["out_of_catalogue"] is not None]
+    first = sum(r["first"] == r["withheld"] for r in withheld)
+    silent = sum(not r["recommended"] for r in clean)
+    ooc_silent = sum(not r["recommended"] for r in ooc)
+    recs = [(r, e) for r in rows for e in r["recommended"]]
+    right = sum(e == r["withheld"] for r, e in recs)
+    ece, brier, table = calibration(rows)
+    ours = [_shrink(r["before"], r["after"]) for r in withheld] or [0.0]
+    base = [_shrink(r["before"], r["baseline"]) for r in withheld] or [0.0]
+    ours_all = [_shrink(r["before"], r["after"]) for r in rows] or [0.0]
+    base_all = [_shrink(r["before"], r["baseline"]) for r in rows] or [0.0]
+    secs = [r["seconds"] for r in rows]
+    ratio = [r["seconds"] / r["decompose_seconds"] for r in rows if r["decompose_seconds"] > 0]
+    ratio_text = f"{statistics.median(ratio):.2f}×" if ratio else "n/a"
+
+    def pct(a: int, n: int) -> str:
+        return f"{a}/{n} ({100 * a / n:.0f} %)" if n else "none in this suite"
+
     lines = [
         "| figure | orbitsr gap | naive baseline | target |",
         "|---|---|---|---|",
-        f"| withheld effect first among missing effects | {first}/{nw} ({100 * first / nw:.0f} %) "
-        f"| {base_cell} | ≥ 95 % |",
-        f"| withheld effect among the recommended causes | {among}/{nw} "
-        f"({100 * among / nw:.0f} %) | | |",
-        f"| absolute held-out shrink, median | {100 * statistics.median(ours):.1f} % "
-        f"| {100 * statistics.median(base):.1f} % | |",
-        f"| absolute held-out shrink, minimum | {100 * min(ours):.1f} % "
-        f"| {100 * min(base):.1f} % | |",
-        f"| shrink of the gap above the noise floor, median | "
-        f"{100 * statistics.median(ours_f):.1f} % | {100 * statistics.median(base_f):.1f} % "
-        "| ≥ 80 % |",
-        "| offset-only and spurious-only named as such, no missing effect recommended "
-        + (
-            f"| {named}/{ns} ({100 * named / ns:.0f} %) | 0/{ns} (0 %) | ≥ 95 % |"
-            if ns
-            else "| none in this suite | | |"
-        ),
+        f"| withheld effect first | {pct(first, len(withheld))} | | ≥ 95 % |",
+        f"| no missing effect where none is missing (offset, spurious, control, mis-sized) "
+        f"| {pct(silent, len(clean))} | 0 % (names a line always) | ≥ 95 % |",
+        f"| recommended missing effects that are real (precision) | {pct(right, len(recs))} "
+        "| | ≥ 90 % |",
+        f"| out of catalogue: no catalogued cause | {pct(ooc_silent, len(ooc))} | | ≥ 95 % |",
+        f"| calibration error (ECE) / Brier | {ece:.3f} / {brier:.4f} | | ≤ 0.1 |",
+        f"| median absolute test shrink, withheld cases | {100 * statistics.median(ours):.1f} % "
+        f"| {100 * statistics.median(base):.1f} % | beats baseline |",
+        f"| median absolute test shrink, all cases | {100 * statistics.median(ours_all):.1f} % "
+        f"| {100 * statistics.median(base_all):.1f} % | |",
+        f"| seconds per campaign, median (ratio to its decomposition alone) "
+        f"| {statistics.median(secs):.1f} s ({ratio_text}) "
+        "| | ≤ 60 s |",
     ]
     summary = (
-        f"withheld first {first}/{nw} (baseline {base_cell}); median absolute held-out "
-        f"shrink {100 * statistics.median(ours):.1f} % (baseline "
-        f"{100 * statistics.median(base):.1f} %), min {100 * min(ours):.1f} % (baseline "
-        f"{100 * min(base):.1f} %); offset/spurious named {named}/{ns}"
+        f"first {pct(first, len(withheld))}; silent {pct(silent, len(clean))}; precision "
+        f"{pct(right, len(recs))}; ooc {pct(ooc_silent, len(ooc))}; ECE {ece:.3f} Brier "
+        f"{brier:.4f}; shrink {100 * statistics.median(ours):.1f} % vs baseline "
+        f"{100 * statistics.median(base):.1f} %; {statistics.median(secs):.1f} s/campaign"
     )
-    return summary, lines
+    return summary, [
+        *lines,
+        "",
+        "Reliability of the stated probabilities (every catalogued effect in every case):",
+        "",
+        *table,
+    ]
+
+
+def case_line(r: dict) -> str:
+    return (
+        f"| {r['case']} | {r['kind']} | {r['withheld'] or r['out_of_catalogue'] or '—'} | "
+        f"{r['first']} ({max(r['probabilities'].values()):.2f}) | "
+        f"{', '.join(r['recommended']) or 'none'} | {r['before'] * 1e6:.2f} → "
+        f"{r['after'] * 1e6:.2f} ± {(r['after_se'] or 0) * 1e6:.2f} | {r['baseline'] * 1e6:.2f} |"
+    )
+
+
+def independent(module: str, out: Path, args: argparse.Namespace) -> list[dict]:
+    gen = __import__(module)
+    rows = []
+    for seed in range(args.seeds):
+        for case in gen.CASES:
+            if args.only and not any(o in case for o in args.only):
+                continue
+            d = gen.make_case(out / f"s{seed}", case, seed, args.seconds, args.points)
+            row = diagnose(d)
+            rows.append(row)
+            print(
+                f"{row['case']:42s} {row['kind']:16s} first {row['first']!s:26s} "
+                f"rec {','.join(row['recommended']) or '-':24s} "
+                f"{row['before'] * 1e6:7.2f} -> {row['after'] * 1e6:6.2f} um "
+                f"(baseline {row['baseline'] * 1e6:6.2f}) [{row['seconds']:.0f} s]",
+                flush=True,
+            )
+            if not args.keep:
+                import shutil
+
+                shutil.rmtree(d, ignore_errors=True)
+    return rows
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--seeds", type=int, default=2)
+    parser.add_argument("--generator", choices=("forcegen", "chaingen", "dynamic"), required=True)
+    parser.add_argument("--seeds", type=int, default=1)
     parser.add_argument("--seconds", type=float, default=300.0)
-    parser.add_argument(
-        "--keep", type=Path, help="write the generated runs here (else a temp dir)"
-    )
+    parser.add_argument("--points", type=int, default=9)
+    parser.add_argument("--keep", type=Path, help="keep the generated campaigns here")
     parser.add_argument("--no-docs", action="store_true", help="do not update docs/benchmarks.md")
-    parser.add_argument(
-        "--only", nargs="*", help="run only cases whose name contains one of these"
-    )
-    parser.add_argument(
-        "--generator",
-        choices=("phasor", "dynamic"),
-        default="phasor",
-        help="phasor: the independent generator; dynamic: orbitsr's dynamic model measured, "
-        "its quasi-static model with one effect withheld simulated",
-    )
+    parser.add_argument("--only", nargs="*", help="only cases whose name contains one of these")
     args = parser.parse_args()
-    rows = []
-    if args.generator == "dynamic":
-        for seed in range(args.seeds):
-            for effect in (None, *DYNAMIC_EFFECTS):
-                if args.only and not any(o in (effect or "nothing") for o in args.only):
-                    continue
-                row = dynamic_case(effect, seed, args.seconds)
-                rows.append(row)
-                print(
-                    f"{row['case']:52s} first {row['first_missing']!s:26s} held-out "
-                    f"{row['before'] * 1e6:7.2f} -> {row['after'] * 1e6:6.2f} um (baseline "
-                    f"{row['baseline_after'] * 1e6:6.2f}) rec {','.join(row['recommended'])}",
-                    flush=True,
-                )
-        summary, table = summarise(rows)
-        print(summary)
-        if not args.no_docs:
-            body = "\n".join(
-                [
-                    "## Gap diagnosis, rig against model (`bench/gap.py --generator dynamic`)",
-                    "",
-                    f"Measured {time.strftime('%Y-%m-%d')}: the measured side is orbitsr's "
-                    "dynamic lumped-parameter model of grc-rated (every mechanism, 2 µm probe "
-                    "noise), the simulated side the quasi-static model with one effect "
-                    f"withheld; {args.seconds:g} s, training 22.1 rpm and -200 kN, held-out "
-                    "14.7 rpm and +200 kN. The two models differ in form (the dynamic one puts "
-                    "the spline's lines at the sun's speed relative to the carrier and a 1p, "
-                    "its coupling's 2p through uneven tooth loading), so every line carries "
-                    "model-form error besides the withheld effect: the control row "
-                    "(nothing withheld) is that error alone. In particular the dynamic "
-                    "model's coupling 2p grows by 80 % from 0 to +200 kN where the "
-                    "quasi-static law (and Table 2) grow by 386 % (docs/simulator.md), so at "
-                    "the held-out point the simulation's 2p is 10x the 'measured' one (86 "
-                    "against 8.7 µm forward, measured 2026-12-16) whatever is withheld, and "
-                    "the training point (-200 kN, where both were calibrated) cannot show "
-                    "it. The baseline's line naming is not scored here.",
-                    "",
-                    *table,
-                    "",
-                    "| case | first missing effect | recommended | held-out before → after µm "
-                    "| baseline after µm |",
-                    "|---|---|---|---|---|",
-                    *[
-                        f"| {r['case']} | {r['first_missing']} | {', '.join(r['recommended'])} "
-                        f"| {r['before'] * 1e6:.2f} → {r['after'] * 1e6:.2f} "
-                        f"| {r['baseline_after'] * 1e6:.2f} |"
-                        for r in rows
-                    ],
-                ]
-            )
-            update_section("gap-dynamic", body)
-        return
     with tempfile.TemporaryDirectory() as tmp:
         out = args.keep or Path(tmp)
-        for case in phasorgen.standard_suite(out, seeds=args.seeds, seconds=args.seconds):
-            if not args.only or any(o in case.name for o in args.only):
-                row = run_case(case)
-                rows.append(row)
-                print(
-                    f"{row['case']:44s} first {row['first_missing']!s:26s} "
-                    f"held-out {row['before'] * 1e6:7.2f} -> {row['after'] * 1e6:6.2f} um "
-                    f"(baseline {row['baseline_after'] * 1e6:6.2f}, floor "
-                    f"{row['floor'] * 1e6:.2f}, per-line error {row['irreducible'] * 1e6:.2f}) "
-                    f"{row.get('named', '')} "
-                    f"rec {','.join(row['recommended'])} [{row['seconds']:.1f} s]",
-                    flush=True,
-                )
-            for p in (*case.train, *case.heldout):
-                for f in (p.measured, p.simulated):
-                    if not args.keep:
-                        f.unlink(missing_ok=True)
+        if args.generator == "dynamic":
+            from gap_dynamic import dynamic_suite
+
+            rows = [score(truth, pairs) for truth, pairs in dynamic_suite(args)]
+            for row in rows:
+                print(case_line(row), flush=True)
+        else:
+            rows = independent(args.generator, out, args)
     summary, table = summarise(rows)
     print(summary)
-    per_case = [
-        "| case | first missing effect | recommended | held-out before → after µm "
-        "| floor µm | per-line random model error µm | baseline after µm |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for r in rows:
-        per_case.append(
-            f"| {r['case']} | {r['first_missing']} | {', '.join(r['recommended'])} | "
-            f"{r['before'] * 1e6:.2f} → {r['after'] * 1e6:.2f} | {r['floor'] * 1e6:.2f} | "
-            f"{r['irreducible'] * 1e6:.2f} | {r['baseline_after'] * 1e6:.2f} |"
-        )
-    times = [r["seconds"] for r in rows]
+    print("\n".join(table))
+    if args.no_docs:
+        return
     body = "\n".join(
         [
-            "## Gap diagnosis out of distribution (`bench/gap.py`)",
+            f"## Gap diagnosis on `{args.generator}` campaigns (`bench/gap.py --generator "
+            f"{args.generator}`)",
             "",
-            f"Measured {time.strftime('%Y-%m-%d')} on this machine: {len(rows)} cases from the "
-            f"independent generator `tests/independent/phasorgen.py` ({args.seeds} seeds, "
-            f"{args.seconds:g} s at 22.1 rpm, held-out at 14.7 rpm and another non-torque "
-            "load). Gaps are the absolute RMS orbit gap of the deterministic lines, m; "
-            f"median {statistics.median(times):.1f} s per diagnosis.",
+            f"Measured {time.strftime('%Y-%m-%d')} on this machine (2 cores, shared): "
+            f"{len(rows)} campaigns, {args.points} operating points × {args.seconds:g} s, "
+            f"{args.seeds} seed(s). Gaps are the absolute RMS orbit gap of the deterministic "
+            "lines over the campaign's points, each point predicted by a model it neither "
+            "fitted nor selected (nested leave-one-operating-point-out), ± its SE over points.",
             "",
             *table,
             "",
-            *per_case,
+            "| case | kind | withheld | most probable missing effect (p) | recommended "
+            "| test gap before → after µm | baseline after µm |",
+            "|---|---|---|---|---|---|---|",
+            *[case_line(r) for r in rows],
         ]
     )
-    if not args.no_docs:
-        update_section("gap", body)
-    print(np.round([r["shrink"] for r in rows], 3).tolist())
+    update_section(f"gap-{args.generator}", body)
 
 
 if __name__ == "__main__":

@@ -1,13 +1,13 @@
-"""Gap diagnosis against known answers, on three generators.
+"""Gap diagnosis (orbitsr.gap/3) against known answers.
 
-- ``lines_run``: runs built here from line phasors (the answer is what the test typed);
-- ``tests/independent/phasorgen.py``: written apart from orbitsr (its own kinematics,
-  conventions and model errors);
-- ``orbitsr.sim``: the quasi-static simulator with one effect withheld.
+Campaigns are built here from line phasors (``lines_run``: the answer is what the test
+typed), at several operating points, each measured (with noise) and simulated; the
+campaign-wide benchmarks on generators written apart from orbitsr are in
+``bench/gap.py`` (``tests/independent/forcegen.py``, ``chaingen.py``).
 
 Tolerances: a recovered parameter within 5 of its standard errors or the stated
-relative figure; the absolute held-out gap after the recommended causes within a few
-noise floors plus the model error the case puts in.
+relative figure; the test gap after (each point predicted by a model it neither fitted
+nor selected) within a few noise floors.
 """
 
 from __future__ import annotations
@@ -23,11 +23,8 @@ from click.testing import CliRunner
 from orbitsr import Kinematics, Run, open_run
 from orbitsr.cli import main
 from orbitsr.diagnose import GapError, gap
-from orbitsr.diagnose.gap import _shrink
 from orbitsr.io import write_run
-from orbitsr.sim import load_case, simulate
 from tests.conftest import GRC, RPM
-from tests.independent import phasorgen as pg
 
 R_P = 99 / 39
 SUN_2P = 2 * (1 + 99 / 21)
@@ -49,6 +46,8 @@ def lines_run(
     load_kN: float | None = 0.0,
     name: str = "run",
     moments: dict[float, tuple[complex, complex]] | None = None,
+    ripple: float = 0.0,
+    torque_kNm: float | None = None,
 ) -> Run:
     """A run whose orbit is the given lines (order: forward, backward) plus white noise.
 
@@ -56,19 +55,28 @@ def lines_run(
     """
     fs = 100.0
     n = round(seconds * fs)
-    kin = Kinematics(GRC, rpm * RPM, fs, n)
+    t = np.arange(n) / fs
+    speed = rpm * RPM * (1 + ripple * np.sin(2 * np.pi * t / 37.0))
+    # the contract's angle: the trapezoidal integral of the written speed from 0
+    theta = np.concatenate([[0.0], np.cumsum((speed[1:] + speed[:-1]) / 2) / fs])
     w = np.zeros(n, complex)
     for q, (f, b) in lines.items():
-        e = np.exp(1j * q * kin.carrier_angle)
+        e = np.exp(1j * q * theta)
         w += f * e + b * np.conj(e)
     if sigma:
         rng = np.random.default_rng(seed)
         w += sigma * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
-    data = {"/sun/y": w.imag, "/sun/z": w.real, "/speed/main_shaft": rpm * RPM}
+    data = {
+        "/sun/y": w.imag,
+        "/sun/z": w.real,
+        "/speed/main_shaft": speed if ripple else rpm * RPM,
+    }
+    if torque_kNm is not None:
+        data["/loads/torque"] = np.full(n, torque_kNm * 1e3)
     if moments is not None:
         m = np.zeros(n, complex)
         for q, (f, b) in moments.items():
-            e = np.exp(1j * q * kin.carrier_angle)
+            e = np.exp(1j * q * theta)
             m += f * e + b * np.conj(e)
         data |= {"/loads/bending_y": m.imag, "/loads/bending_z": m.real}
     return Run(gearbox=GRC, sample_rate_hz=fs, data=data, non_torque_load_kN=load_kN, name=name)
@@ -85,161 +93,200 @@ def cause(doc: dict, effect: str, kind: str | None = None) -> dict:
     return next(c for c in doc["causes"] if c["effect"] == effect and kind in (None, c["kind"]))
 
 
-def recommended_kinds(doc: dict) -> set[str]:
-    return {c["kind"] for c in doc["causes"] if c["recommended"]}
+def recommended_missing(doc: dict) -> list[str]:
+    return [m["effect"] for m in doc["answer"]["missing_effects"]]
 
 
-# -- the four kinds, each with a known answer --------------------------------
+# Five operating points: speed and non-torque load both vary (a campaign's minimum to
+# separate what scales with the load from what does not).
+POINTS = ((22.1, -200.0), (18.4, -100.0), (14.7, 0.0), (18.4, 100.0), (22.1, 200.0))
 
 
-def test_angle_offset_is_found_and_sized():
-    delta = math.radians(15.0)
-    m, mh = lines_run(BASE_LINES), lines_run(BASE_LINES, rpm=14.7, seconds=180, seed=1)
-    lagged = {
-        q: (f * np.exp(-1j * q * delta), b * np.exp(1j * q * delta))
-        for q, (f, b) in BASE_LINES.items()
-    }
-    s, sh = lines_run(lagged, sigma=0), lines_run(lagged, rpm=14.7, seconds=180, sigma=0)
-    doc = gap(m, s, heldout=(mh, sh)).to_dict()
-    assert "angle_offset" in doc["recommended"]
-    assert "missing_effect" not in recommended_kinds(doc)
-    p = cause(doc, "angle_offset")["parameters"]
-    assert p["shaft_angle_deg"]["value"] == pytest.approx(15.0, abs=0.3)
-    g = doc["gap"]
-    assert g["heldout_after_m"] < 3 * g["noise_floor_m"] < 0.05 * g["heldout_before_m"]
+def campaign(
+    measured_lines,
+    simulated_lines,
+    *,
+    seconds: float = 60.0,
+    sigma: float = 1e-6,
+    points=POINTS,
+    seed: int = 0,
+    **kw,
+) -> list[tuple[Run, Run]]:
+    """(measured, simulated) per point; ``*_lines(rpm, load_kN)`` give each side's lines."""
+    out = []
+    for k, (rpm, load) in enumerate(points):
+        m = lines_run(
+            measured_lines(rpm, load),
+            rpm=rpm,
+            seconds=seconds,
+            sigma=sigma,
+            seed=seed + k,
+            load_kN=load,
+            name=f"m{k}.h5",
+            **kw,
+        )
+        s = lines_run(
+            simulated_lines(rpm, load),
+            rpm=rpm,
+            seconds=seconds,
+            sigma=0.0,
+            load_kN=load,
+            name=f"s{k}.h5",
+            **kw,
+        )
+        out.append((m, s))
+    return out
 
 
-def test_probe_angle_is_found_and_sized():
-    """A model whose probe pair sits 3° round from the rig's: the whole orbit turned."""
-    turn = math.radians(3.0)
-    m, mh = lines_run(BASE_LINES), lines_run(BASE_LINES, rpm=14.7, seconds=180, seed=1)
-    turned = {
-        q: (f * np.exp(1j * turn), b * np.exp(1j * turn)) for q, (f, b) in BASE_LINES.items()
-    }
-    s, sh = lines_run(turned, sigma=0), lines_run(turned, rpm=14.7, seconds=180, sigma=0)
-    doc = gap(m, s, heldout=(mh, sh)).to_dict()
-    c = cause(doc, "angle_offset")
-    assert c["recommended"] and c["variant"] == "probe angle and gain"
-    assert c["parameters"]["probe_angle_rad"]["value"] == pytest.approx(-turn, abs=0.002)
-    assert "missing_effect" not in recommended_kinds(doc)
-    assert doc["gap"]["heldout_shrink"] > 0.95
+def constant(lines):
+    return lambda rpm, load: lines
 
 
-def test_parameter_error_recalibrates_the_carrier_runout():
-    big = with_lines(BASE_LINES, q1=tuple(1.12 * x for x in BASE_LINES[1.0]))
-    m, mh = lines_run(BASE_LINES), lines_run(BASE_LINES, rpm=14.7, seconds=180, seed=1)
-    s, sh = lines_run(big, sigma=0), lines_run(big, rpm=14.7, seconds=180, sigma=0)
-    doc = gap(m, s, heldout=(mh, sh)).to_dict()
-    c = cause(doc, "carrier_runout")
-    assert c["recommended"] and c["kind"] == "parameter_error"
-    gain = c["parameters"]["gain"]
-    assert gain["value"] == pytest.approx(1 / 1.12, abs=max(5 * gain["se"], 0.002))
-    eps = c["parameters"]["epsilon_C_corrected_m"]["value"]
-    assert eps == pytest.approx(60e-6 / math.cos(math.radians(20)), rel=0.01)
-    assert "missing_effect" not in recommended_kinds(doc)
+# -- the answer on campaigns with a known cause ------------------------------------
 
 
-def test_missing_planet_runout_is_first_and_its_phasors_are_recovered():
+def test_missing_planet_runout_is_recommended_with_its_phasors_and_a_test_gap():
     lacking = {q: v for q, v in BASE_LINES.items() if q != R_P}
-    m, mh = lines_run(BASE_LINES), lines_run(BASE_LINES, rpm=14.7, seconds=180, seed=1)
-    s, sh = lines_run(lacking, sigma=0), lines_run(lacking, rpm=14.7, seconds=180, sigma=0)
-    result = gap(m, s, heldout=(mh, sh))
+    result = gap(pairs=campaign(constant(BASE_LINES), constant(lacking)))
     doc = result.to_dict()
-    assert result.first_missing_effect == "planet_runout"
+    assert doc["schema"] == "orbitsr.gap/3"
+    assert recommended_missing(doc) == ["planet_runout"]
+    assert result.probabilities["planet_runout"] >= 0.9
+    assert result.probabilities["none"] < 0.01
     p = cause(doc, "planet_runout", "missing_effect")["parameters"]
     fwd, bwd = BASE_LINES[R_P]
     assert p["planet_runout_forward_m"]["value"] == pytest.approx(abs(fwd), abs=0.05e-6)
     assert p["planet_runout_backward_m"]["value"] == pytest.approx(abs(bwd), abs=0.05e-6)
     assert p["planet_runout_forward_phase_rad"]["value"] == pytest.approx(2.0, abs=0.02)
-    g = doc["gap"]
-    assert g["heldout_shrink"] > 0.95
-    assert g["heldout_after_m"] < 3 * g["noise_floor_m"]
-    assert doc["baseline"]["heldout_after_m"] >= g["heldout_after_m"] - g["noise_floor_m"]
+    assert "µm" in p["planet_runout_forward_m"]["display"]
+    a = doc["answer"]
+    assert a["figure"] == "test" and doc["design"]["kind"] == "leave-one-operating-point-out"
+    assert a["after_m"] < 3 * a["noise_floor_m"] < 0.05 * a["before_m"]
+    assert a["after_se_m"] is not None and a["after_se_m"] < a["after_m"]
+    # the budget adds up, and its planet-runout line is explained by the cause
+    t = doc["budget"]["total"]
+    parts = sum(
+        t[k]
+        for k in (
+            "explained_by_nuisances_m",
+            "explained_by_causes_m",
+            "explained_below_threshold_m",
+            "model_form_residual_m",
+            "noise_floor_m",
+        )
+    )
+    assert parts == pytest.approx(t["before_m"], rel=1e-9)
+    line = next(r for r in doc["budget"]["lines"] if r["line"] == "planet_runout")
+    assert line["explained_by_causes_m"] > 0.9 * line["before_m"]
 
 
-def test_spurious_lines_are_named_and_never_a_missing_effect():
-    spurious = with_lines(BASE_LINES, q4=(1.5e-6 * np.exp(0.3j), 0j), q6=(1e-6, 0j))
-    spurious_ho = with_lines(BASE_LINES, q4=(0.8e-6 * np.exp(2.0j), 0j), q6=(1.3e-6j, 0j))
-    m, mh = lines_run(BASE_LINES), lines_run(BASE_LINES, rpm=14.7, seconds=180, seed=1)
-    s = lines_run(spurious, sigma=0)
-    sh = lines_run(spurious_ho, rpm=14.7, seconds=180, sigma=0)
-    doc = gap(m, s, heldout=(mh, sh)).to_dict()
-    c = cause(doc, "insufficient_damping")
-    assert c["kind"] == "spurious_in_simulation" and c["recommended"]
-    assert set(c["components"]) == {"main_shaft_4p", "main_shaft_6p"}
-    assert "missing_effect" not in recommended_kinds(doc)
-    for other in doc["causes"]:
-        if other["kind"] == "missing_effect" and other["evidence"] > 0:
-            assert not set(other["components"]) & {"main_shaft_4p", "main_shaft_6p"}
-    rows = [
-        w for w in doc["where"] if w["component"] == "main_shaft_4p" and w["whirl"] == "forward"
+def test_an_angle_offset_is_found_and_sized_and_no_missing_effect_is_named():
+    delta = math.radians(15.0)
+    lagged = {
+        q: (f * np.exp(-1j * q * delta), b * np.exp(1j * q * delta))
+        for q, (f, b) in BASE_LINES.items()
+    }
+    doc = gap(pairs=campaign(constant(BASE_LINES), constant(lagged))).to_dict()
+    assert recommended_missing(doc) == []
+    c = cause(doc, "angle_offset")
+    assert c["recommended"] and c["probability"] > 0.9
+    assert c["parameters"]["shaft_angle_deg"]["value"] == pytest.approx(15.0, abs=0.3)
+    a = doc["answer"]
+    assert a["after_m"] < 3 * a["noise_floor_m"] < 0.05 * a["before_m"]
+
+
+def test_spurious_model_lines_never_make_a_missing_effect():
+    ringing = with_lines(BASE_LINES, q4=(3e-6 * np.exp(0.3j), 0j), q6=(2e-6, 1e-6 * np.exp(1j)))
+    doc = gap(pairs=campaign(constant(BASE_LINES), constant(ringing))).to_dict()
+    assert recommended_missing(doc) == []
+    assert any(n["kind"] == "spurious_in_simulation" for n in doc["answer"]["nuisances"])
+    a = doc["answer"]
+    assert a["after_m"] < 0.2 * a["before_m"]
+
+
+def test_nothing_withheld_names_nothing_and_says_so():
+    doc = gap(pairs=campaign(constant(BASE_LINES), constant(BASE_LINES))).to_dict()
+    assert recommended_missing(doc) == []
+    assert doc["answer"]["p_none"] > 0.5
+    assert doc["unexplained"] == []
+
+
+def test_an_effect_outside_the_catalogue_is_no_catalogued_cause_with_its_law():
+    """A 3p line growing with the non-torque load: no catalogued cause acts at 3p."""
+
+    def rig(rpm, load):
+        return with_lines(BASE_LINES, q3=((2.0 + 0.01 * load) * 1e-6 + 0j, 0j))
+
+    doc = gap(pairs=campaign(rig, constant(BASE_LINES))).to_dict()
+    assert recommended_missing(doc) == []
+    line = next(u for u in doc["unexplained"] if u["line"] == "main_shaft_3p")
+    assert line["status"] == "no catalogued cause"
+    assert "non_torque_load_kN" in line["law"]["expression_um"]
+    assert "main_shaft_3p" in doc["answer"]["no_catalogued_cause"]
+
+
+def test_a_rank_deficient_model_is_never_weighted_and_its_se_is_undetermined():
+    """At one non-torque load a 1p in proportion to it is a constant 1p: the pair of
+    them cannot be told apart, and the normal matrix is singular."""
+    from orbitsr.diagnose.rows import display
+
+    lacking = with_lines(BASE_LINES, q1=(0.5e-6, 0j))
+    pts = ((22.1, 150.0), (18.4, 150.0), (14.7, 150.0))
+    result = gap(pairs=campaign(constant(BASE_LINES), constant(lacking), points=pts))
+    sel = result.selection
+    both = [
+        s
+        for s in sel.scored.values()
+        if {c.effect for c in s.model} >= {"carrier_runout", "structural_flexibility"}
+        and all(c.kind == "missing_effect" for c in s.model)
+        and len(s.model) == 2
     ]
-    assert {w["status"] for w in rows} == {"spurious_in_simulation"}
-    assert all(w["phase_error_rad"] is None for w in rows)  # absent: no phase error
+    assert both, "the collinear pair was never scored"
+    for s in both:
+        assert s.fit.rank_deficient and np.isnan(s.fit.theta_se).all()
+        assert any("rank-deficient" in f for f in s.flags) and not s.usable
+        assert s not in sel.hypotheses.values()
+    assert not {"carrier_runout", "structural_flexibility"} <= set(result.recommended)
+    assert display(1.5e-6, float("nan"), "m") == "1.5 ± undetermined µm"
 
 
-# -- scaling with the operating point -----------------------------------------
+def test_a_shaft_locked_line_under_speed_ripple_is_kept_by_the_open_search():
+    """An order-18.71 line under 2 % speed ripple: re-tested as a fixed frequency (as the
+    open search once did) it smears and is dropped; re-tested as found, it stands."""
+    from orbitsr.diagnose.gap import _stands_out
+    from orbitsr.discovery import orbit_data
+    from orbitsr.library.base import Term
+    from orbitsr.library.custom import fixed_frequency_term
+
+    run = lines_run({18.71: (1.24e-6 + 0j, 0j)}, seconds=300, sigma=0.3e-6, ripple=0.02)
+    kin = Kinematics.from_run(run)
+    data = orbit_data(run, kin)
+    locked = Term(name="18.71*theta_C", component="unexplained", parts=(), order=18.71)
+    assert _stands_out(data, locked)
+    assert not _stands_out(data, fixed_frequency_term(locked.frequency_hz(kin)))
 
 
-def _flex_lines(load_kN: float) -> dict:
-    """A 1p from main-shaft deflection: 0.1 µm per kN, backward, on top of the base lines."""
-    out = dict(BASE_LINES)
-    f, b = out[1.0]
-    out[1.0] = (f, b + 0.1e-6 * load_kN * np.exp(0.9j))
-    return out
-
-
-def test_two_loads_separate_structural_flexibility_from_carrier_runout():
-    m = lines_run(_flex_lines(-200.0), load_kN=-200.0)
-    s = lines_run(BASE_LINES, sigma=0, load_kN=-200.0)
-    alone = gap(m, s).to_dict()  # split in time: one operating point
-    flex = cause(alone, "structural_flexibility")
-    assert "carrier_runout" in flex["indistinguishable_from"]
-    assert any("another non-torque load" in t for t in flex["separated_by"])
-    mh = lines_run(_flex_lines(200.0), rpm=14.7, seconds=180, seed=1, load_kN=200.0)
-    sh = lines_run(BASE_LINES, rpm=14.7, seconds=180, sigma=0, load_kN=200.0)
-    result = gap(m, s, heldout=(mh, sh))
+def test_the_special_case_of_held_out_pairs_nests_over_them():
+    lacking = {q: v for q, v in BASE_LINES.items() if q != R_P}
+    runs = campaign(constant(BASE_LINES), constant(lacking), points=POINTS[:3])
+    result = gap(*runs[0], heldout=runs[1:])
     doc = result.to_dict()
-    assert result.first_missing_effect == "structural_flexibility"
-    assert "carrier_runout" not in cause(doc, "structural_flexibility")["indistinguishable_from"]
-    p = cause(doc, "structural_flexibility")["parameters"]
-    assert p["compliance_m_per_kN"]["value"] == pytest.approx(0.1e-6, rel=0.02)
-    assert doc["gap"]["heldout_shrink"] > 0.95
-    assert doc["baseline"]["heldout_after_m"] > 5 * doc["gap"]["heldout_after_m"]
-    assert [r["operating_point"]["non_torque_load_kN"] for r in doc["runs"]] == [
-        -200.0,
-        -200.0,
-        200.0,
-        200.0,
-    ]
+    assert doc["design"]["kind"] == "train / held-out"
+    assert doc["answer"]["figure"] == "test"
+    assert recommended_missing(doc) == ["planet_runout"]
+    one = gap(*runs[0]).to_dict()  # one pair: split in time, a validation figure
+    assert one["answer"]["figure"] == "validation"
+    assert any("validation figure" in n for n in one["notes"])
 
 
-def test_deflection_proportional_to_load_is_found_with_moment_data_too():
-    """The issue's case: the model lacks a 1p ∝ the non-torque load; both runs carry the
-    measured moments (rotor weight 60 kN·m minus F·0.5 m, a space-fixed moment: backward 1p)."""
-
-    def moments(load_kN: float) -> dict:
-        return {1.0: (0j, 1j * (60e3 - 500.0 * load_kN)), 2.0: (2e3 + 0j, 0j)}
-
-    m = lines_run(_flex_lines(-200.0), load_kN=-200.0, moments=moments(-200.0))
-    s = lines_run(BASE_LINES, sigma=0, load_kN=-200.0, moments=moments(-200.0))
-    mh = lines_run(
-        _flex_lines(200.0), rpm=14.7, seconds=180, seed=1, load_kN=200.0, moments=moments(200.0)
-    )
-    sh = lines_run(
-        BASE_LINES, rpm=14.7, seconds=180, sigma=0, load_kN=200.0, moments=moments(200.0)
-    )
-    result = gap(m, s, heldout=(mh, sh))
-    assert result.first_missing_effect == "structural_flexibility"
-    assert result.to_dict()["gap"]["heldout_shrink"] > 0.9
-
-
-# -- honest figures ------------------------------------------------------------
-
-
-def test_shrink_is_negative_when_the_absolute_gap_grows():
-    assert _shrink(2e-6, 3e-6) == pytest.approx(-0.5)
-    assert _shrink(2e-6, 1e-6) == pytest.approx(0.5)
+def test_threshold_moves_a_cause_between_recommended_and_below():
+    lacking = {q: v for q, v in BASE_LINES.items() if q != R_P}
+    pairs = campaign(constant(BASE_LINES), constant(lacking), points=POINTS[:3])
+    with pytest.raises(GapError, match="threshold"):
+        gap(pairs=pairs, threshold=1.5)
+    r = gap(pairs=pairs, threshold=0.5)
+    p = r.probabilities["planet_runout"]
+    assert "planet_runout" in r.recommended and p >= 0.5
 
 
 def test_standard_errors_hold_under_coloured_noise():
@@ -272,130 +319,6 @@ def test_standard_errors_hold_under_coloured_noise():
     assert scatter > 2 * white
 
 
-# -- the other generators ------------------------------------------------------
-
-
-def _phasorgen_case(tmp_path: Path, withheld: str | None, kind: str = "withheld", seed: int = 0):
-    case = pg.make_case(
-        kind,
-        withheld,
-        seed,
-        tmp_path,
-        train=[pg.OperatingPoint(22.1, -200.0)],
-        heldout=[pg.OperatingPoint(14.7, 200.0)],
-        seconds=150.0,
-    )
-    tr = [(open_run(p.measured), open_run(p.simulated)) for p in case.train]
-    ho = [(open_run(p.measured), open_run(p.simulated)) for p in case.heldout]
-    return case, gap(*tr[0], heldout=ho)
-
-
-@pytest.mark.parametrize(
-    ("withheld", "min_shrink", "beats_baseline"),
-    [
-        # planet runout is constant: the naive transfer carries it as well, and the
-        # 1p's load-dependent bending part leaves ~5 µm of per-pair model error
-        ("planet_runout", 0.3, False),
-        ("structural_flexibility", 0.8, True),  # flips sign from -200 to +200 kN
-        ("sun_spline_coupling", 0.5, False),
-    ],
-)
-def test_independent_generator_withheld_effect_first(
-    tmp_path, withheld, min_shrink, beats_baseline
-):
-    _case, result = _phasorgen_case(tmp_path, withheld)
-    doc = result.to_dict()
-    assert result.first_missing_effect == withheld
-    g = doc["gap"]
-    assert g["heldout_shrink"] > min_shrink
-    if beats_baseline:
-        assert g["heldout_after_m"] < 0.5 * doc["baseline"]["heldout_after_m"]
-
-
-def test_independent_generator_offset_only_is_named(tmp_path):
-    case, result = _phasorgen_case(tmp_path, None, kind="offset_only")
-    doc = result.to_dict()
-    assert "angle_offset" in doc["recommended"]
-    assert "missing_effect" not in recommended_kinds(doc)
-    got = cause(doc, "angle_offset")["parameters"]["shaft_angle_rad"]["value"]
-    assert got == pytest.approx(case.truth["delta_rad"], abs=0.02)
-
-
-def test_quasi_static_simulator_withheld_planet_runout():
-    def runs(case_name, rpm, seed, noise):
-        c = load_case(case_name)
-        c.operating.rpm = rpm
-        return simulate(c, seconds=150.0 * 22.1 / rpm, seed=seed, probe_noise_um=noise).run
-
-    m, s = runs("grc-rated", 22.1, 1, 2.0), runs("withheld-planet_runout", 22.1, 0, 0.0)
-    mh, sh = runs("grc-rated", 14.7, 2, 2.0), runs("withheld-planet_runout", 14.7, 0, 0.0)
-    result = gap(m, s, heldout=(mh, sh))
-    assert result.first_missing_effect == "planet_runout"
-    g = result.to_dict()["gap"]
-    assert g["heldout_shrink"] > 0.9
-
-
-# -- contract, refusals, CLI, report ---------------------------------------------
-
-
-def test_json_contract(tmp_path):
-    m, mh = lines_run(BASE_LINES), lines_run(BASE_LINES, rpm=14.7, seconds=180, seed=1)
-    lacking = {q: v for q, v in BASE_LINES.items() if q != SUN_2P}
-    s, sh = lines_run(lacking, sigma=0), lines_run(lacking, rpm=14.7, seconds=180, sigma=0)
-    doc = json.loads(gap(m, s, heldout=[(mh, sh)]).to_json(tmp_path / "g.json"))
-    assert doc["schema"] == "orbitsr.gap/2"
-    for w in doc["where"]:
-        assert set(w) >= {
-            "component",
-            "frequency_hz",
-            "whirl",
-            "channel",
-            "measured_m",
-            "simulated_m",
-            "difference_m",
-            "difference_se_m",
-            "phase_error_rad",
-            "z",
-            "status",
-        }
-        assert w["status"] in (
-            "missing_in_simulation",
-            "spurious_in_simulation",
-            "mismatched",
-            "agrees",
-        )
-    for c in doc["causes"]:
-        assert set(c) >= {
-            "effect",
-            "kind",
-            "score",
-            "parameters",
-            "components",
-            "indistinguishable_from",
-            "heldout_after_m",
-        }
-        assert c["kind"] in (
-            "angle_offset",
-            "parameter_error",
-            "missing_effect",
-            "spurious_in_simulation",
-        )
-        for p in c["parameters"].values():
-            assert set(p) == {"value", "se", "units"}
-    assert set(doc["gap"]) >= {
-        "train_before_m",
-        "train_after_m",
-        "heldout_before_m",
-        "heldout_after_m",
-        "noise_floor_m",
-        "heldout_shrink",
-    }
-    g = doc["gap"]
-    assert g["heldout_shrink"] == pytest.approx(1 - g["heldout_after_m"] / g["heldout_before_m"])
-    assert doc["recommended"][0] == "sun_spline_coupling"
-    assert len(doc["runs"]) == 4 and {r["role"] for r in doc["runs"]} == {"train", "heldout"}
-
-
 def test_other_gearbox_rate_or_speed_is_refused():
     m = lines_run(BASE_LINES, seconds=40)
     with pytest.raises(GapError, match="same operating point"):
@@ -406,143 +329,64 @@ def test_other_gearbox_rate_or_speed_is_refused():
         gap(m, other)
 
 
-def test_gap_cli_with_two_heldout_pairs(tmp_path):
+def test_a_campaign_at_one_operating_point_is_refused():
+    pairs = campaign(constant(BASE_LINES), constant(BASE_LINES), points=((22.1, 0.0),) * 2)
+    with pytest.raises(GapError, match="one operating point"):
+        gap(pairs=pairs)
+
+
+def test_campaign_folders_match_by_name_then_by_operating_point(tmp_path):
+    from orbitsr.diagnose import match_campaign
+
     lacking = {q: v for q, v in BASE_LINES.items() if q != R_P}
-    files = {}
-    for tag, run in {
-        "m": lines_run(BASE_LINES, seconds=80),
-        "s": lines_run(lacking, seconds=80, sigma=0),
-        "m2": lines_run(BASE_LINES, rpm=14.7, seconds=120, seed=1, load_kN=200.0),
-        "s2": lines_run(lacking, rpm=14.7, seconds=120, sigma=0, load_kN=200.0),
-        "m3": lines_run(BASE_LINES, rpm=18.0, seconds=100, seed=2, load_kN=-200.0),
-        "s3": lines_run(lacking, rpm=18.0, seconds=100, sigma=0, load_kN=-200.0),
-    }.items():
-        files[tag] = str(write_run(run, tmp_path / f"{tag}.h5"))
+    pairs = campaign(constant(BASE_LINES), constant(lacking), points=POINTS[:3], seconds=40)
+    (tmp_path / "m").mkdir()
+    (tmp_path / "s").mkdir()
+    for k, (m, s) in enumerate(pairs):
+        write_run(m, tmp_path / "m" / f"p{k}.h5")
+        write_run(s, tmp_path / "s" / ("p0.h5" if k == 0 else f"model-{k}.h5"))
+    found = match_campaign(tmp_path / "m", tmp_path / "s", open_run)
+    assert sorted((Path(a.name).name, Path(b.name).name) for a, b in found) == [
+        ("p0.h5", "p0.h5"),
+        ("p1.h5", "model-1.h5"),
+        ("p2.h5", "model-2.h5"),
+    ]
+    write_run(pairs[0][0].with_data(non_torque_load_kN=555.0), tmp_path / "m" / "odd.h5")
+    with pytest.raises(GapError, match=r"odd\.h5 .*\+555 kN"):
+        match_campaign(tmp_path / "m", tmp_path / "s", open_run)
+
+
+def test_gap_cli_campaign_answer_first_and_json(tmp_path):
+    lacking = {q: v for q, v in BASE_LINES.items() if q != R_P}
+    pairs = campaign(constant(BASE_LINES), constant(lacking), points=POINTS[:3], seconds=40)
+    args = ["gap"]
+    for k, (m, s) in enumerate(pairs):
+        args += [
+            "--pair",
+            str(write_run(m, tmp_path / f"m{k}.h5")),
+            str(write_run(s, tmp_path / f"s{k}.h5")),
+        ]
     out = tmp_path / "g.json"
-    result = CliRunner().invoke(
-        main,
-        [
-            "gap",
-            files["m"],
-            files["s"],
-            "--heldout",
-            files["m2"],
-            files["s2"],
-            "--heldout",
-            files["m3"],
-            files["s3"],
-            "--json",
-            str(out),
-        ],
-    )
+    result = CliRunner().invoke(main, [*args, "--json", str(out)], env={"COLUMNS": "80"})
     assert result.exit_code == 0, result.output
-    assert "held-out orbit gap" in result.output and "naive baseline" in result.output
+    lines = result.output.splitlines()
+    assert lines[0].startswith("Gap diagnosis") and "test figure" in lines[0]
+    assert "add planet_runout" in lines[1] and "µm" in lines[1]
+    assert "…" not in result.output  # nothing cut at 80 columns
     doc = json.loads(out.read_text())
-    assert doc["recommended"][0] == "planet_runout"
-    assert len(doc["gap"]["heldout_per_pair"]) == 2
+    assert doc["schema"] == "orbitsr.gap/3"
+    assert [m["effect"] for m in doc["answer"]["missing_effects"]] == ["planet_runout"]
+    bad = CliRunner().invoke(main, ["gap"])
+    assert bad.exit_code != 0 and "nothing to diagnose" in bad.output
 
 
-def test_gap_report_section(tmp_path):
+def test_gap_report_leads_with_the_answer(tmp_path):
     from orbitsr.report import write_report
 
-    m, mh = lines_run(BASE_LINES, seconds=60), lines_run(BASE_LINES, rpm=14.7, seconds=90)
     lacking = {q: v for q, v in BASE_LINES.items() if q != R_P}
-    s, sh = (
-        lines_run(lacking, seconds=60, sigma=0),
-        lines_run(lacking, rpm=14.7, seconds=90, sigma=0),
-    )
-    html = write_report(tmp_path, m, gap=gap(m, s, heldout=(mh, sh))).read_text()
-    assert '<section id="gap">' in html and "planet_runout" in html
-    assert "held-out orbit before and after" in html
-    assert "(measured) vs" in html and "(simulated)" in html
-
-
-def two_point_runs(scenario: str, seed: int) -> dict[tuple[str, int], Run]:
-    """An independent examiner's pairs (rewritten here): measured and simulated runs at
-    22.1 rpm / 325 kN·m (op1) and 16.6 rpm / 200 kN·m (op2), σ = 2 µm. The simulation
-    lacks the planet runout (``missing_planet``) or has the sun 2p 30 % too small
-    (``small_sun2p``: the same size at both points, so missing and mis-sized fit alike)."""
-    fs, n, sigma = 100.0, 30000, 2e-6
-    ops = {"op1": (22.1, 325e3), "op2": (16.6, 200e3)}
-
-    def lines(op: str, sim: bool) -> dict[str, tuple[float, complex]]:
-        torque = ops[op][1]
-        out = {
-            "1p": (1.0, 10e-6 * np.exp(0.3j)),
-            "runout": (-1.0, 3e-6 * np.exp(-1.2j)),
-            "2p": (2.0, 6e-6 * (torque / 325e3) * np.exp(1.0j)),
-            "sun": (SUN_2P, 4e-6 * np.exp(-2.0j)),
-            "planet_b": (-R_P, 5e-6 * np.exp(2.2j)),
-            "planet_f": (R_P, 1.5e-6 * np.exp(-0.7j)),
-            "mesh": (99.0, 1.0e-6 * np.exp(0.7j)),
-        }
-        if sim and scenario == "missing_planet":
-            out.pop("planet_b")
-            out.pop("planet_f")
-        elif sim and scenario == "small_sun2p":
-            out["sun"] = (SUN_2P, 0.7 * out["sun"][1])
-        return out
-
-    def make(op: str, sim: bool, run_seed: int) -> Run:
-        rng = np.random.default_rng(run_seed)
-        w0 = ops[op][0] * RPM
-        theta = w0 * np.arange(n) / fs
-        w = 40e-6 + 10e-6j + sum(p * np.exp(1j * q * theta) for q, p in lines(op, sim).values())
-        return Run(
-            GRC,
-            fs,
-            {
-                "/sun/z": w.real + sigma * rng.standard_normal(n),
-                "/sun/y": w.imag + sigma * rng.standard_normal(n),
-                "/speed/main_shaft": np.array(w0),
-                "/loads/torque": np.full(n, ops[op][1]),
-            },
-            source="simulated" if sim else "measured",
-            non_torque_load_kN=0.0,
-            test_case=op,
-            name=f"{'sim' if sim else 'meas'}_{op}",
-        )
-
-    # the examiner's run ids: 1000·seed + 10·op + sim
-    return {
-        (op, sim): make(op, bool(sim), 1000 * seed + 10 * i + sim)
-        for i, op in enumerate(ops)
-        for sim in (0, 1)
-    }
-
-
-def two_point_gap(scenario: str, seed: int) -> dict:
-    runs = two_point_runs(scenario, seed)
-    held = [(runs[("op2", 0)], runs[("op2", 1)])]
-    return gap(runs[("op1", 0)], runs[("op1", 1)], heldout=held).to_dict()
-
-
-def test_a_gain_within_noise_of_one_is_never_recommended():
-    """Found by an independent examiner: the simulation lacks only the planet runout; in
-    one noise seed of eight (seed 1) the recommendation added a mis-sized 2p of gain
-    0.997 ± 0.003 (1.1 SE from 1), which the tie-break preferred for the 0.002 µm of
-    held-out gap it fitted from noise. A gain that stands fewer than 2 SE from 1 now
-    changes nothing and is never recommended."""
-    doc = two_point_gap("missing_planet", seed=1)
-    assert doc["recommended"] == ["planet_runout"], doc["recommended"]
-    # the planet runout's 5.2 µm held-out gap closes to the noise floor
-    assert doc["gap"]["heldout_before_m"] == pytest.approx(math.hypot(5e-6, 1.5e-6), rel=0.02)
-    assert doc["gap"]["heldout_after_m"] < 3 * doc["gap"]["noise_floor_m"]
-    planet = next(c for c in doc["causes"] if c["recommended"])
-    assert planet["other_kind_fits"] is None  # the model has no planet runout to resize
-
-
-@pytest.mark.parametrize("seed", [0, 1])
-def test_missing_or_mis_sized_is_said_to_be_undecided_when_the_runs_cannot_tell(seed):
-    """The sun 2p 30 % too small at both points: 'missing' and 'mis-sized' fit alike and
-    noise chose between them unannounced (seeds 0 and 1 chose differently). The
-    effect and the shrink are right either way; now the other kind is named, with the
-    run that would separate them."""
-    doc = two_point_gap("small_sun2p", seed)
-    assert doc["recommended"] == ["sun_spline_coupling"], doc["recommended"]
-    sun = next(c for c in doc["causes"] if c["recommended"])
-    assert {sun["kind"], sun["other_kind_fits"]} == {"missing_effect", "parameter_error"}
-    assert any("missing or mis-sized sun_spline_coupling" in s for s in sun["separated_by"])
-    # the held-out gap: 1.2 µm (30 % of 4 µm) closes to the noise floor
-    assert doc["gap"]["heldout_before_m"] == pytest.approx(1.2e-6, rel=0.05)
-    assert doc["gap"]["heldout_after_m"] < 3 * doc["gap"]["noise_floor_m"]
+    pairs = campaign(constant(BASE_LINES), constant(lacking), points=POINTS[:3], seconds=40)
+    result = gap(pairs=pairs)
+    html = write_report(tmp_path, pairs[0][0], gap=result).read_text()
+    section = html[html.index('<section id="gap">') :]
+    assert section.index("planet_runout") < section.index("budget")
+    assert "orbit gap" in section[: section.index("budget")]

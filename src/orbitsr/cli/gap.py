@@ -1,189 +1,279 @@
-"""`orbitsr gap`: where a simulation departs from a measurement, and why."""
+"""`orbitsr gap`: where a simulation departs from a measurement, which cause, how sure."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
 import click
-from rich.console import Console
-from rich.markup import escape
-from rich.table import Table
 
-from orbitsr.cli.app import (
-    REPORT_OPTION,
-    _console,
-    _um,
-    _write_report,
-    json_option,
-    main,
-)
-from orbitsr.io import open_run
+from orbitsr.cli.app import REPORT_OPTION, _console, _write_report, json_option, main
+
+PAIR = click.Path(path_type=Path)
 
 
 @main.command()
-@click.argument("measured", type=click.Path(path_type=Path))
-@click.argument("simulated", type=click.Path(path_type=Path))
+@click.argument("measured", type=PAIR, required=False)
+@click.argument("simulated", type=PAIR, required=False)
+@click.option(
+    "--pair",
+    "pairs",
+    nargs=2,
+    multiple=True,
+    type=PAIR,
+    metavar="MEASURED SIMULATED",
+    help="One operating point of a campaign, measured and simulated (repeat it: every "
+    "point is left out in turn and predicted from the others).",
+)
+@click.option(
+    "--campaign",
+    nargs=2,
+    type=click.Path(path_type=Path, file_okay=False),
+    metavar="MEASURED_DIR SIMULATED_DIR",
+    help="A campaign as two folders of run files, matched by file name, else by "
+    "operating point (speed, torque, non-torque load).",
+)
 @click.option(
     "--heldout",
     nargs=2,
     multiple=True,
-    type=click.Path(path_type=Path),
+    type=PAIR,
     metavar="MEASURED2 SIMULATED2",
-    help="A pair at another operating point (load, speed) on which the causes fitted on "
-    "the training pair are judged. Repeat it for several.",
+    help="The special case: fit on MEASURED SIMULATED (and --train), judge on these "
+    "pairs only. Repeatable.",
 )
 @click.option(
     "--train",
     "train_extra",
     nargs=2,
     multiple=True,
-    type=click.Path(path_type=Path),
+    type=PAIR,
     metavar="MEASURED SIMULATED",
-    help="A further training pair, fitted together with the first (repeatable).",
+    help="With --heldout: a further training pair (repeatable).",
 )
-@json_option("Also write the diagnosis (schema orbitsr.gap/2) to this file.")
+@click.option(
+    "--threshold",
+    type=click.FloatRange(0.5, 1.0, min_open=False, max_open=True),
+    default=0.9,
+    show_default=True,
+    help="Recommend a missing effect at this probability or above; below it its lines "
+    "read 'no catalogued cause'.",
+)
+@json_option("Also write the diagnosis (schema orbitsr.gap/3) to this file.")
 @click.option("--all", "show_all", is_flag=True, help="Show every line and cause, not the top.")
 @REPORT_OPTION
 def gap(
-    measured: Path,
-    simulated: Path,
+    measured: Path | None,
+    simulated: Path | None,
+    pairs: tuple[tuple[Path, Path], ...],
+    campaign: tuple[Path, Path] | None,
     heldout: tuple[tuple[Path, Path], ...],
     train_extra: tuple[tuple[Path, Path], ...],
+    threshold: float,
     json_path: Path | None,
     show_all: bool,
     report_dir: str | None,
 ) -> None:
-    """Where SIMULATED departs from MEASURED, which cause, how far the gap shrinks.
+    """Which unmodelled effect makes SIMULATED depart from MEASURED, how sure, how far
+    the gap shrinks once it is added.
 
-    Both runs (and every --heldout pair) are decomposed into the same kinematic
-    lines, each with a standard error that holds under coloured noise. Causes
-    of four kinds are fitted on the training pair and judged on the held-out
-    pairs: an angle offset (the model's shaft angle or start time), a
-    parameter error (an effect the model has, mis-sized), a missing effect
-    (carrier runout, gravity, structural flexibility, main-shaft bending, gear
-    coupling, sun spline, planet runout, mesh variation, planet position
-    error, row asymmetry, each with its scaling with the operating point) and
-    spurious model lines (an under-damped model's 4p/6p). The held-out orbit
-    gap is given in µm before and after the recommended causes, beside the
-    noise floor and the naive phasor-difference baseline.
+    Give a campaign: the same operating points (loads, torques, speeds) measured and
+    simulated, as repeated --pair or as --campaign folders. Every run is decomposed
+    into the same kinematic lines, each with a standard error that holds under
+    coloured noise. Causes of four kinds are weighed: a missing effect (carrier
+    runout, gravity, structural flexibility, main-shaft bending, gear coupling, sun
+    spline, planet runout, mesh variation, planet position error, row asymmetry),
+    an effect the model has but mis-sized, an angle offset, and spurious model lines.
+    Each model is fitted on all points but one and judged on the one left out; its
+    cross-validated likelihood gives every cause a probability. The gap after is a
+    test figure: each point is predicted by a model it neither fitted nor selected.
 
-    The simulated run must start at the same shaft position as the measured
-    one, as a model driven by the measured loads does. Without --heldout both
-    runs are split in time, and causes that scale with the operating point
-    cannot be told apart: give a pair at another load or speed.
+    \b
+    The answer comes first: each recommended cause with its size and SE in µm, mrad,
+    µm/kN or %, and its probability; lines no catalogued cause explains, with the law
+    of what remains across the points; the run that would separate causes still open;
+    then the gap budget per line beside the naive baseline.
 
     \b
     Examples:
+        orbitsr gap --campaign measured/ simulated/ --json gap.json --report
+        orbitsr gap --pair m-200.h5 s-200.h5 --pair m0.h5 s0.h5 --pair m200.h5 s200.h5
         orbitsr gap rated.h5 model.h5 --heldout p200kN.h5 model-p200kN.h5
-        orbitsr gap m.h5 s.h5 --heldout m2.h5 s2.h5 --heldout m3.h5 s3.h5 --json gap.json
     """
-    from orbitsr.diagnose import gap as run_gap
+    from rich.console import Console
 
-    pair = (open_run(measured), open_run(simulated))
+    from orbitsr.diagnose import gap as run_gap
+    from orbitsr.diagnose import match_campaign
+    from orbitsr.io import open_run
+
+    given = [(measured, simulated)] if measured is not None and simulated is not None else []
+    if measured is not None and simulated is None:
+        raise click.UsageError(
+            f"MEASURED {measured} has no SIMULATED partner: give both, or use --pair M S"
+        )
+    listed = [(open_run(a), open_run(b)) for a, b in [*given, *pairs]]
+    if campaign is not None:
+        listed += match_campaign(campaign[0], campaign[1], open_run)
+    if not listed:
+        raise click.UsageError(
+            "nothing to diagnose: give MEASURED SIMULATED, repeated --pair M S, or "
+            "--campaign MEASURED_DIR SIMULATED_DIR"
+        )
+    if (heldout or train_extra) and (len(listed) > 1):
+        raise click.UsageError(
+            "--heldout/--train go with one MEASURED SIMULATED pair; a campaign (--pair, "
+            "--campaign) holds every point out in turn by itself"
+        )
     held = [(open_run(a), open_run(b)) for a, b in heldout]
     extra = [(open_run(a), open_run(b)) for a, b in train_extra]
-    with Console(stderr=True).status("diagnosing the gap", spinner="dots"):
-        result = run_gap(*pair, heldout=held, train=extra)
+    status = Console(stderr=True).status("diagnosing the gap", spinner="dots")
+
+    def progress(stage: str, done: int, total: int) -> None:
+        status.update(f"{stage}: {done}/{total}")
+
+    with status:
+        if len(listed) > 1:
+            result = run_gap(pairs=listed, threshold=threshold, progress=progress)
+        else:
+            result = run_gap(
+                *listed[0], heldout=held, train=extra, threshold=threshold, progress=progress
+            )
     if json_path is not None:
         result.to_json(json_path)
-    _render_gap(result.to_dict(), show_all)
+    render_gap(result.to_dict(), show_all)
     if report_dir is not None:
-        _write_report(report_dir, pair[0], gap=result)
+        _write_report(report_dir, listed[0][0], gap=result)
 
 
-def _render_gap(doc: dict[str, Any], show_all: bool) -> None:
+def _um(x: float | None) -> str:
+    """µm with three significant digits at most, never longer than 6 characters."""
+    if x is None:
+        return "—"
+    v = x * 1e6
+    if v == 0:
+        return "0"
+    if abs(v) >= 100:
+        return f"{v:.0f}"
+    if abs(v) >= 10:
+        return f"{v:.1f}"
+    if abs(v) >= 1:
+        return f"{v:.2f}"
+    return f"{v:.3f}" if abs(v) >= 0.001 else f"{v:.1e}"
+
+
+def _pm(x: float | None, se: float | None) -> str:
+    """``1.07 ± 0.01 µm``: the value to the SE's decimals."""
+    if x is None:
+        return "—"
+    if se is None or not se > 0:
+        return f"{_um(x)} µm"
+    digits = max(0, min(4, 1 - math.floor(math.log10(se * 1e6))))
+    return f"{x * 1e6:.{digits}f} ± {se * 1e6:.{digits}f} µm"
+
+
+def render_gap(doc: dict[str, Any], show_all: bool = False) -> None:
+    """The gap diagnosis on the terminal, the answer first."""
+    from rich import box
+    from rich.markup import escape
+    from rich.table import Table
+
     con = _console()
-    runs = Table(title="runs", title_justify="left")
-    for col in ("role", "side", "run", "rpm", "load kN", "torque kN·m"):
-        runs.add_column(
-            col, justify="right" if col in ("rpm", "load kN", "torque kN·m") else "left"
-        )
-    for r in doc["runs"]:
-        op = r["operating_point"]
-        runs.add_row(
-            r["role"],
-            r["side"],
-            escape(Path(r["name"]).name),
-            f"{op['speed_rpm']:.2f}",
-            "—" if op["non_torque_load_kN"] is None else f"{op['non_torque_load_kN']:+g}",
-            "—" if op["torque_kNm"] is None else f"{op['torque_kNm']:.0f}",
-        )
-    con.print(runs)
-    short = {
-        "missing_in_simulation": "missing",
-        "spurious_in_simulation": "spurious",
-        "mismatched": "mismatch",
-    }
-    for pair in dict.fromkeys(w["pair"] for w in doc["where"]):
-        rows = [
-            w
-            for w in doc["where"]
-            if w["pair"] == pair and w["channel"] == "orbit" and w["status"] != "agrees"
-        ]
-        rows.sort(key=lambda w: -w["difference_m"])
-        where = Table(
-            title=f"where the model departs: {escape(pair)} (F/B whirl; z = Δ/SE)",
-            title_justify="left",
-        )
-        for col in ("component", "", "meas µm", "sim µm", "Δ µm", "z", "phase", "status"):
-            left = col in ("component", "", "status")
-            where.add_column(col, justify="left" if left else "right", no_wrap=True)
-        for w in rows if show_all else rows[:8]:
-            phase = w["phase_error_rad"]
-            where.add_row(
-                escape(w["component"]),
-                w["whirl"][0].upper(),
-                f"{w['measured_m'] * 1e6:.2f}",
-                f"{w['simulated_m'] * 1e6:.2f}",
-                f"{w['difference_m'] * 1e6:.2f}",
-                f"{w['z']:.0f}",
-                "absent" if phase is None else f"{phase:+.2f}",
-                short.get(w["status"], w["status"]),
+    a, d = doc["answer"], doc["design"]
+    con.print(
+        f"[bold]Gap diagnosis[/bold] ({d['kind']}, {d['points']} points; the gap after is a "
+        f"{a['figure']} figure)"
+    )
+    if a["missing_effects"]:
+        for m in a["missing_effects"]:
+            size = "; ".join(f"{escape(k)} {escape(v)}" for k, v in m["size"].items())
+            con.print(
+                f"  [bold]add {escape(m['effect'])}[/bold] (p {m['probability']:.2f}, "
+                f"{escape(m['variant'])}): {size}"
             )
-        con.print(where)
-    causes = Table(title="which cause (best first; ★ recommended)", title_justify="left")
-    for col in ("cause", "kind", "evidence", "after µm"):
-        left = col in ("cause", "kind")
-        causes.add_column(col, justify="left" if left else "right", no_wrap=True)
-    shown = [c for c in doc["causes"] if show_all or (c["physical"] and c["evidence"] > 0)]
-    for c in shown:
+    else:
+        con.print(
+            f"  no missing effect reaches p ≥ {a['threshold']:.2f} "
+            f"(p that the model lacks none: {a['p_none']:.2f})"
+        )
+    for n in a["nuisances"]:
+        size = "; ".join(f"{escape(k)} {escape(v)}" for k, v in n["size"].items())
+        con.print(
+            f"  correct {escape(n['effect'])} ({escape(n['kind'])}, p {n['probability']:.2f}, "
+            f"{escape(n['variant'])}): {size}"
+        )
+    if a["below_threshold"]:
+        con.print(
+            "  below the threshold: "
+            + ", ".join(
+                f"{escape(b['effect'])} {b['probability']:.2f}" for b in a["below_threshold"]
+            )
+        )
+    for u in doc["unexplained"]:
+        law = u.get("law")
+        text = f" ≈ {escape(law['expression_um'])} µm" if law else ""
+        con.print(
+            f"  no catalogued cause: {escape(u['line'])} leaves {_um(u['remaining_m'])} µm "
+            f"of {_um(u['before_m'])} µm{text}"
+        )
+    for r in doc["next_runs"]:
+        con.print(
+            f"  open: {escape(r['causes'][0])} {r['probabilities'][0]:.2f} / "
+            f"{escape(r['causes'][1])} {r['probabilities'][1]:.2f}: {escape(r['run'])}"
+        )
+    con.print(
+        f"  orbit gap {_pm(a['before_m'], a['before_se_m'])} -> "
+        f"[bold]{_pm(a['after_m'], a['after_se_m'])}[/bold] (noise floor "
+        f"{_um(a['noise_floor_m'])} µm); naive baseline "
+        f"{_pm(a['baseline_after_m'], a['baseline_after_se_m'])}"
+        + (" [bold]— the baseline does better[/bold]" if a["baseline_wins"] else "")
+    )
+    bud = doc["budget"]
+    table = Table(
+        title=f"gap budget per line, µm ({bud['figure']} figure, RMS over points): before = "
+        "nuisances + causes + model form + noise floor; base. = the naive baseline's after",
+        title_justify="left",
+        box=box.SIMPLE_HEAD,
+        padding=(0, 1),
+    )
+    for col in ("line", "before", "nuis.", "causes", "form", "floor", "base."):
+        table.add_column(col, justify="left" if col == "line" else "right", no_wrap=True)
+    rows = bud["lines"] if show_all else bud["lines"][:8]
+    for r in [*rows, {"line": "total", **bud["total"]}]:
+        table.add_row(
+            escape(r["line"]),
+            _um(r["before_m"]),
+            _um(r["explained_by_nuisances_m"]),
+            _um(r["explained_by_causes_m"]),
+            _um(r["model_form_residual_m"]),
+            _um(r["noise_floor_m"]),
+            _um(r["baseline_after_m"]),
+        )
+    con.print(table)
+    causes = Table(
+        title="causes weighed (most probable first; ★ recommended)",
+        title_justify="left",
+        box=box.SIMPLE_HEAD,
+        padding=(0, 1),
+    )
+    for col in ("cause", "kind", "p", "validation µm"):
+        causes.add_column(col, justify="right" if col in ("p", "validation µm") else "left")
+    shown = doc["causes"] if show_all else [c for c in doc["causes"] if c["probability"] >= 0.01]
+    for c in shown[: None if show_all else 10]:
         causes.add_row(
-            ("★ " if c["recommended"] else "  ") + c["effect"],
-            c["kind"],
-            f"{c['evidence']:.0f}",
-            f"{c['heldout_after_m'] * 1e6:.2f}",
+            ("★ " if c["recommended"] else "  ") + escape(c["effect"]),
+            escape(c["kind"].replace("_", " ")),
+            f"{c['probability']:.2f}",
+            _um(c["validation_after_m"]),
         )
     con.print(causes)
-    for c in shown:
-        notes = [c["variant"]]
-        if c["indistinguishable_from"]:
-            notes.append("indistinguishable from " + ", ".join(c["indistinguishable_from"]))
-        notes += c["flags"] + c["separated_by"]
-        con.print(f"  {escape(c['effect'])}: {escape('; '.join(notes))}")
-    g, b = doc["gap"], doc["baseline"]
-    con.print(f"recommended: [bold]{', '.join(doc['recommended']) or 'nothing'}[/bold]")
-    grows = g["heldout_after_m"] > g["heldout_before_m"]
-    con.print(
-        f"held-out orbit gap: {_um(g['heldout_before_m'])} -> {_um(g['heldout_after_m'])} µm "
-        f"(noise floor {_um(g['noise_floor_m'])} µm; training {_um(g['train_before_m'])} -> "
-        f"{_um(g['train_after_m'])} µm); "
-        + (
-            "the gap GROWS: the recommended causes do not carry over"
-            if grows
-            else f"shrink {g['heldout_shrink']:.1%} of the absolute gap"
-        )
-    )
-    con.print(
-        f"naive baseline (training phasor differences added to the held-out model): "
-        f"{_um(b['heldout_before_m'])} -> {_um(b['heldout_after_m'])} µm"
-    )
     for row in doc["open_search"]:
         if not row["in_library"]:
             near = row.get("nearest", {}).get("component", "?")
             con.print(
-                f"open search: {escape(row['component'])} at {row['frequency_hz']:.4f} Hz, "
-                f"{_um(row['amplitude_m'])} µm, outside the library (nearest {escape(near)})"
+                f"open search: {escape(row['component'])} at {row['frequency_hz']:.4f} Hz "
+                f"({row['locked_to']}-locked), {_um(row['amplitude_m'])} µm, outside the "
+                f"library (nearest {escape(near)})"
             )
     for note in doc["notes"]:
         con.print(f"note: {escape(note)}")

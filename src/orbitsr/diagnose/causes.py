@@ -148,7 +148,7 @@ def _loads_differ_at_1p(pairs: list[Pair]) -> bool:
     k = _one_p(pairs)
     for p in pairs:
         m, s = p.measured.moment, p.simulated.moment
-        if p.role != "train" or k is None or m is None or s is None:
+        if p.role == "heldout" or k is None or m is None or s is None:
             continue
         d = abs(m[k, BWD] - s[k, BWD])
         var = p.measured.moment_var
@@ -170,7 +170,7 @@ def _per_load(pairs: list[Pair], ctx: Context, intercept: bool) -> Cause | None:
     moments = all(p.measured.moment is not None or p.simulated.moment is not None for p in pairs)
     if moments and (intercept or _loads_differ_at_1p(pairs)):
         return None
-    train = [p for p in pairs if p.role == "train"]
+    train = [p for p in pairs if p.role != "heldout"]
     loads = [_load_variable(p, "non_torque_load") for p in pairs]
     if k is None or any(x is None for x in loads) or not ctx.measured_present[k, BWD]:
         return None
@@ -242,7 +242,7 @@ def _moment_cause(
             & ctx.measured_present
             & ~ctx.excess
         )
-        train = [p for p in pairs if p.role == "train"]
+        train = [p for p in pairs if p.role != "heldout"]
         strength = np.sum([np.abs(m) for p in train if (m := moments(p)) is not None], axis=0)
         if not (sel & (strength > 0)).any() or float(np.max(strength * sel)) <= 0:
             return None
@@ -444,10 +444,17 @@ _NUISANCE: list[Callable[[list[Pair], Context], Cause | None]] = [
     angle_offset("probe angle and gain"),
     gain_cause("carrier_runout", is_line("carrier", (1,)), False),
     gain_cause("carrier_runout", is_line("carrier", (1,)), True),
-    gain_cause("gear_coupling_misalignment", is_line("carrier", (2, 4, 6)), False),
-    gain_cause("planet_runout", is_line("planet_rel_carrier", (1,)), False),
-    gain_cause("sun_spline_coupling", is_line("sun", (2,)), False),
-    gain_cause("mesh_variation", mesh, False),
+    # a model-form error changes a line's size and its angle: both gains compete
+    *(
+        gain_cause(effect, pick, turned)
+        for effect, pick in (
+            ("gear_coupling_misalignment", is_line("carrier", (2, 4, 6))),
+            ("planet_runout", is_line("planet_rel_carrier", (1,))),
+            ("sun_spline_coupling", is_line("sun", (2,))),
+            ("mesh_variation", mesh),
+        )
+        for turned in (False, True)
+    ),
     spurious,
 ]
 

@@ -306,7 +306,7 @@ class Pair:
     """
 
     label: str
-    role: str  # "train" or "heldout"
+    role: str  # "train" or "heldout", or "point" (a campaign's: each fits and judges in turn)
     terms: list[Term]
     keys: list[str]
     frequency_hz: np.ndarray  # (K,)

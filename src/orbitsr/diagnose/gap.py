@@ -1,30 +1,41 @@
-"""``orbitsr.gap``: where a simulation departs from a measurement, which cause, how far it shrinks.
+"""``orbitsr.gap``: where a simulation departs from a measurement, which cause, how sure,
+and how far the gap shrinks on points that chose nothing.
 
 1. *Where* (:mod:`~orbitsr.diagnose.where`): every line of every pair per
    whirl and channel, measured and simulated phasor, their difference with a
    standard error that holds under coloured residuals, a z-score and a status;
    the load share per planet and row.
-2. *Which cause* (:mod:`~orbitsr.diagnose.causes`,
-   :mod:`~orbitsr.diagnose.search`, :mod:`~orbitsr.diagnose.rows`):
-   hypotheses of four kinds with few physical parameters, fitted on the
-   training pair(s), ranked by the SE-weighted χ² of the held-out gap that
-   remains plus a penalty per parameter; causes the pairs cannot tell apart
-   are reported together, with the run that would separate them.
-3. *How far*: the recommended causes applied; the absolute held-out orbit gap
-   before and after (m), the noise floor, and the shrink 1 − after/before.
-   The naive phasor-difference baseline is reported beside it.
+2. *Which cause, how sure* (:mod:`~orbitsr.diagnose.causes`,
+   :mod:`~orbitsr.diagnose.cv`, :mod:`~orbitsr.diagnose.posterior`): causes of
+   four kinds, scored by their cross-validated predictive likelihood across the
+   campaign's operating points (leave one point out) less a penalty per
+   parameter, turned into a probability per cause. A missing effect is
+   recommended at ``threshold`` (0.9) or above; below it the lines it would
+   explain stand as "no catalogued cause", with their residual's law across
+   the points (:mod:`~orbitsr.diagnose.answer`), and the run that would
+   separate the causes still open.
+3. *How far* (:mod:`~orbitsr.diagnose.budget`): the absolute orbit gap (m)
+   before and after, as a test figure (nested cross-validation: every point
+   judged by a model that it neither fitted nor selected), split per line into
+   nuisances, causes, model-form residual and noise floor, beside the naive
+   baseline.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from orbitsr.diagnose.answer import next_runs, unexplained_lines
+from orbitsr.diagnose.budget import Outcome, budget, predict_points
+from orbitsr.diagnose.campaign import group_points
 from orbitsr.diagnose.causes import Context, candidate_causes
+from orbitsr.diagnose.cv import Evaluator
 from orbitsr.diagnose.decompose import (
     Pair,
     check_pair,
@@ -33,15 +44,14 @@ from orbitsr.diagnose.decompose import (
     split_in_time,
     terms_for,
 )
-from orbitsr.diagnose.rows import cause_rows, held_gap, orbit_gap, rms
-from orbitsr.diagnose.search import Ranking, Search, rank
+from orbitsr.diagnose.posterior import THRESHOLD, Design, Selection, explicit_design, lopo, select
+from orbitsr.diagnose.rows import cause_rows
 from orbitsr.diagnose.where import load_rows, present, where_rows
 from orbitsr.discovery import discover, nearest_source, orbit_data
 from orbitsr.exceptions import GapError
 from orbitsr.io.jsonout import dump_json
 from orbitsr.kinematics import Kinematics
-from orbitsr.library.base import display_name
-from orbitsr.library.custom import fixed_frequency_term
+from orbitsr.library.base import Term, display_name
 from orbitsr.run import Run
 from orbitsr.search.linear import Data, design, hac_covariance
 from orbitsr.search.linear import fit as fit_terms
@@ -49,39 +59,45 @@ from orbitsr.threads import one_blas_thread
 
 __all__ = ["GAP_SCHEMA", "GapResult", "gap"]
 
-GAP_SCHEMA = "orbitsr.gap/2"
+GAP_SCHEMA = "orbitsr.gap/3"
 EXCESS_RATIO = 2.0
+BASELINE_WINS_SE = 1.0  # the baseline "does better" beyond this many combined SEs
 
 
 @dataclass
 class GapResult:
-    """What :func:`gap` found; ``to_dict()`` is the ``orbitsr.gap/2`` document."""
+    """What :func:`gap` found; ``to_dict()`` is the ``orbitsr.gap/3`` document."""
 
+    answer: dict[str, Any]
+    design: dict[str, Any]
     runs: list[dict[str, Any]]
     where: list[dict[str, Any]]
     loadshare_where: list[dict[str, Any]]
     causes: list[dict[str, Any]]
-    recommended: list[str]
-    gap: dict[str, Any]
-    baseline: dict[str, Any]
+    probabilities: dict[str, float]
+    budget: dict[str, Any]
+    unexplained: list[dict[str, Any]]
+    next_runs: list[dict[str, Any]]
     open_search: list[dict[str, Any]]
-    heldout: str
     pairs: list[Pair] = field(repr=False, default_factory=list)
-    ranking: Ranking | None = field(repr=False, default=None)
+    selection: Selection | None = field(repr=False, default=None)
+    evaluator: Evaluator | None = field(repr=False, default=None)
     notes: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "schema": GAP_SCHEMA,
-            "runs": self.runs,
+            "answer": self.answer,
+            "design": self.design,
+            "budget": self.budget,
+            "causes": self.causes,
+            "probabilities": self.probabilities,
+            "unexplained": self.unexplained,
+            "next_runs": self.next_runs,
             "where": self.where,
             "loadshare_where": self.loadshare_where,
-            "causes": self.causes,
-            "recommended": self.recommended,
-            "gap": self.gap,
-            "baseline": self.baseline,
+            "runs": self.runs,
             "open_search": self.open_search,
-            "heldout": self.heldout,
             "notes": self.notes,
         }
 
@@ -89,47 +105,26 @@ class GapResult:
         return dump_json(self.to_dict(), path)
 
     @property
+    def recommended(self) -> list[str]:
+        """The recommended missing effects (probability at or above the threshold)."""
+        return [c["effect"] for c in self.answer["missing_effects"]]
+
+    @property
     def first_missing_effect(self) -> str | None:
-        """The best-ranked missing effect (None if no cause is a missing effect)."""
-        return next(
-            (
-                c["effect"]
-                for c in self.causes
-                if c["kind"] == "missing_effect" and c["physical"] and c["evidence"] > 0
-            ),
-            None,
-        )
+        """The most probable missing effect, recommended or not (None if there is none)."""
+        probs = {k: v for k, v in self.probabilities.items() if k != "none"}
+        return max(probs, key=lambda k: probs[k]) if probs else None
 
 
-# -- the orbit gap in metres ------------------------------------------------
+# -- context -----------------------------------------------------------------
 
 
-def _floor(pair: Pair) -> float:
-    """Expected orbit gap of a perfect model: the phasors' own estimation error, m."""
-    return float(math.sqrt(np.sum(2.0 * pair.difference_var)))
-
-
-def _relative(pair: Pair, diff: np.ndarray) -> float:
-    """Σ over lines of |Δ|² over the line's own size (a wholly missing line counts 1)."""
-    m, s = pair.measured.phasor, pair.simulated.phasor
-    size = np.maximum(np.sum(np.abs(m) ** 2, axis=1), np.sum(np.abs(s) ** 2, axis=1))
-    ok = size > 50 * np.sum(pair.difference_var, axis=1)
-    return float(np.sum(np.sum(np.abs(diff) ** 2, axis=1)[ok] / size[ok]))
-
-
-def _shrink(before: float, after: float) -> float:
-    return 0.0 if before <= 0 else 1.0 - after / before
-
-
-# -- context from the training pairs ----------------------------------------
-
-
-def _context(train: list[Pair]) -> Context:
-    first = train[0]
+def _context(pairs: list[Pair]) -> Context:
+    first = pairs[0]
     mp = np.zeros(first.difference.shape, bool)
     sp = np.zeros_like(mp)
     excess = np.zeros_like(mp)
-    for p in train:
+    for p in pairs:
         m, s = p.measured, p.simulated
         # one detection limit for both runs: a noise-free model's 0.1 µm line the
         # measurement cannot resolve is not "spurious"
@@ -139,42 +134,25 @@ def _context(train: list[Pair]) -> Context:
         se = np.sqrt(p.difference_var)
         big = np.abs(s.phasor) > EXCESS_RATIO * np.abs(m.phasor)
         excess |= ps & (~pm | (big & (np.abs(p.difference) > 5 * se)))
-    keys = sorted(set.intersection(*[set(p.measured.load) & set(p.simulated.load) for p in train]))
-    torque = first.measured.op.torque_kNm
+    keys = sorted(set.intersection(*[set(p.measured.load) & set(p.simulated.load) for p in pairs]))
+    torques = [p.measured.op.torque_kNm for p in pairs if p.measured.op.torque_kNm]
     return Context(
         measured_present=mp,
         simulated_present=sp,
         excess=excess,
         spurious=sp & ~mp,
-        torque_ref_kNm=torque if torque else None,
+        torque_ref_kNm=float(np.mean(torques)) if torques else None,
         load_keys=keys,
     )
-
-
-# -- the naive baseline ------------------------------------------------------
-
-
-def naive_baseline(train: list[Pair], held: list[Pair]) -> dict[str, Any]:
-    """Subtract the phasors, add the training difference to the held-out simulation."""
-    diff = np.mean([p.difference * np.conj(p.rotation) for p in train], axis=0)
-    after = rms([orbit_gap(p.difference - diff * p.rotation) for p in held])
-    before = rms([orbit_gap(p.difference) for p in held])
-    k = int(np.argmax(np.sum(np.abs(diff) ** 2, axis=1)))
-    return {
-        "description": "held-out simulation + the training pair's measured − simulated phasors",
-        "largest_difference": train[0].keys[k],
-        "heldout_before_m": before,
-        "heldout_after_m": after,
-        "heldout_shrink": _shrink(before, after),
-    }
 
 
 # -- the open search -------------------------------------------------------
 
 
-def _stands_out(data: Data, frequency_hz: float) -> bool:
-    """Whether a line at ``frequency_hz`` stands 5 HAC standard errors above zero."""
-    model = fit_terms(data, [fixed_frequency_term(frequency_hz)])
+def _stands_out(data: Data, term: Term) -> bool:
+    """Whether ``term`` stands 5 HAC standard errors above zero, tested as found (a
+    shaft-locked line stays shaft-locked: as a fixed frequency it smears under ripple)."""
+    model = fit_terms(data, [term])
     cov, _ = hac_covariance(data, model)
     se = np.sqrt(np.maximum(np.real(np.diag(cov))[1:], 0.0) / 2)
     return bool(np.any(np.abs(model.coef[1:]) > 5 * se))
@@ -194,19 +172,20 @@ def _open_search(measured: Run, pair: Pair) -> list[dict[str, Any]]:
     resid = measured.with_data(
         data={"/sun/y": w.imag, "/sun/z": w.real}, name=f"{measured.name} (residual)"
     )
-    found = discover(resid)  # typed: its terms and their phasors, not its JSON
+    found = discover(resid)
     data = orbit_data(resid, kin)
     out = []
     for term, s in zip(found.selected.terms, found.stats, strict=True):
         f = term.frequency_hz(kin)
         outside = term.component == "unexplained"
-        if outside and not _stands_out(data, f):
+        if outside and not _stands_out(data, term):
             continue  # discovery's white-noise test; coloured noise makes such lines
         row: dict[str, Any] = {
             "component": display_name(term),
             "frequency_hz": f,
             "amplitude_m": max(abs(s.forward), abs(s.backward)),
             "in_library": not outside,
+            "locked_to": "time" if term.fixed_hz is not None else "shaft",
         }
         if outside:
             row["nearest"] = nearest_source(kin, f)
@@ -214,7 +193,7 @@ def _open_search(measured: Run, pair: Pair) -> list[dict[str, Any]]:
     return sorted(out, key=lambda r: -r["amplitude_m"])
 
 
-# -- the entry point ---------------------------------------------------------
+# -- the plan ----------------------------------------------------------------
 
 
 def _labels(names: list[str]) -> list[str]:
@@ -225,162 +204,272 @@ def _labels(names: list[str]) -> list[str]:
     return [f"{s} #{k + 1}" if stems.count(s) > 1 else s for k, s in enumerate(stems)]
 
 
-def _pairs(
-    measured: Run,
-    simulated: Run,
+def _check(measured: Run, pairs: list[tuple[Run, Run]], notes: list[str]) -> list[tuple[Run, Run]]:
+    out = []
+    for m, s in pairs:
+        check_pair(m, s)
+        diff = measured.gearbox.difference(m.gearbox)
+        if diff is not None:
+            raise GapError(
+                f"run {m.name} is another gearbox than {measured.name}: "
+                f"/gearbox {diff[0]} is {diff[2]} there and {diff[1]} here"
+            )
+        out.append(overlap(m, s, notes))
+    return out
+
+
+def _plan(
+    pairs: list[tuple[Run, Run]],
     heldout: list[tuple[Run, Run]],
     train_extra: list[tuple[Run, Run]],
     split: float,
     notes: list[str],
-) -> tuple[list[tuple[Run, Run, str, str, float]], str]:
-    check_pair(measured, simulated)
-    base = overlap(measured, simulated, notes)
-    trains = [base, *[overlap(*p, notes) for p in train_extra]]
-    for m, s in trains[1:]:
-        check_pair(m, s)
+) -> tuple[list[tuple[Run, Run, str, float]], str]:
+    """(measured, simulated, role, origin) per pair, and the design's kind."""
+    first = pairs[0][0]
+    if len(pairs) > 1 and not heldout and not train_extra:
+        checked = _check(first, pairs, notes)
+        return [(m, s, "point", 0.0) for m, s in checked], "campaign"
+    trains = _check(first, [pairs[0], *train_extra], notes)
     if heldout:
-        helds = []
-        for m, s in heldout:
-            check_pair(m, s)
-            diff = measured.gearbox.difference(m.gearbox)
-            if diff is not None:
-                raise GapError(
-                    f"held-out run {m.name} is another gearbox than {measured.name}: "
-                    f"/gearbox {diff[0]} is {diff[2]} there and {diff[1]} here"
-                )
-            helds.append(overlap(m, s, notes))
-        out = [(m, s, m.name, "train", 0.0) for m, s in trains]
-        out += [(m, s, m.name, "heldout", 0.0) for m, s in helds]
-        return out, f"{len(helds)} separate pair(s)"
-    m1, m2, origin = split_in_time(base[0], split)
-    s1, s2, _ = split_in_time(base[1], split)
-    label = f"split in time: first {split:.0%} trains, the rest judges"
+        helds = _check(first, heldout, notes)
+        plan = [(m, s, "train", 0.0) for m, s in trains]
+        return plan + [(m, s, "heldout", 0.0) for m, s in helds], "train/held-out"
+    m1, m2, origin = split_in_time(trains[0][0], split)
+    s1, s2, _ = split_in_time(trains[0][1], split)
     notes.append(
-        f"no held-out pair given: the runs were {label}. One operating point cannot "
-        "separate causes that scale with it (give --heldout at another load or speed)"
+        f"one operating point: the runs were split in time (first {split:.0%} trains, the "
+        "rest judges). It cannot separate causes that scale with the operating point, and "
+        "the figure is a validation figure: give a campaign (--pair, --campaign)"
     )
-    out = [(m1, s1, m1.name, "train", 0.0), (m2, s2, m2.name, "heldout", origin)]
-    out += [(m, s, m.name, "train", 0.0) for m, s in trains[1:]]
-    return out, label
+    plan = [(m1, s1, "train", 0.0), (m2, s2, "heldout", origin)]
+    return plan + [(m, s, "train", 0.0) for m, s in trains[1:]], "split in time"
+
+
+def _design(pairs: list[Pair], kind: str) -> Design:
+    if kind == "campaign":
+        groups = group_points([p.measured.op for p in pairs])
+        if len(groups) < 2:
+            raise GapError(
+                f"the campaign's {len(pairs)} pairs are all at one operating point: leave-one-"
+                "operating-point-out needs two or more (give pairs at other loads, torques or "
+                "speeds, or one pair alone to split it in time)"
+            )
+        return lopo(groups)
+    train = tuple(i for i, p in enumerate(pairs) if p.role == "train")
+    held = tuple(i for i, p in enumerate(pairs) if p.role == "heldout")
+    return explicit_design(train, held)
+
+
+def _groups(design: Design) -> list[tuple[int, ...]]:
+    """What the test figure holds out in turn: each operating point, or each held-out pair."""
+    if design.name == "leave-one-operating-point-out":
+        return [held for _, held in design.folds]
+    return [(i,) for i in design.folds[0][1]]
+
+
+def _inner(design: Design, group: tuple[int, ...]) -> Design | None:
+    """The design without ``group``, or None if too little is left to select on."""
+    if design.name == "leave-one-operating-point-out":
+        rest = [g for _, g in design.folds if g != group]
+        return lopo(rest) if len(rest) >= 2 else None
+    others = tuple(i for i in design.folds[0][1] if i not in group)
+    return explicit_design(design.fit_points, others) if others else None
+
+
+# -- the answer ----------------------------------------------------------------
+
+
+def _answer(
+    causes: list[dict[str, Any]],
+    sel: Selection,
+    bud: dict[str, Any],
+    unexplained: list[dict[str, Any]],
+    threshold: float,
+) -> tuple[dict[str, Any], list[str]]:
+    notes = []
+    recommended = [c for c in causes if c["recommended"]]
+    tot = bud["total"]
+    missing = [
+        {
+            "effect": c["effect"],
+            "variant": c["variant"],
+            "probability": c["probability"],
+            "size": {k: v["display"] for k, v in c["parameters"].items()},
+        }
+        for c in recommended
+        if c["kind"] == "missing_effect"
+    ]
+    nuisances = [
+        {
+            "effect": c["effect"],
+            "kind": c["kind"],
+            "variant": c["variant"],
+            "probability": c["probability"],
+            "size": {k: v["display"] for k, v in c["parameters"].items()},
+        }
+        for c in recommended
+        if c["kind"] != "missing_effect"
+    ]
+    top = sorted(sel.effect_probability.items(), key=lambda kv: -kv[1])
+    below = [{"effect": e, "probability": p} for e, p in top if p < threshold and p >= 0.05]
+    b, a, base = tot["before_m"], tot["after_m"], tot["baseline_after_m"]
+    se = math.hypot(tot.get("after_se_m") or 0.0, tot.get("baseline_after_se_m") or 0.0)
+    baseline_wins = base < a - BASELINE_WINS_SE * se
+    if baseline_wins:
+        notes.append(
+            f"the naive baseline does better: it leaves {base * 1e6:.2f} ± "
+            f"{(tot.get('baseline_after_se_m') or 0) * 1e6:.2f} µm against "
+            f"{a * 1e6:.2f} ± {(tot.get('after_se_m') or 0) * 1e6:.2f} µm. It copies every "
+            "line's mean difference across the points, model-form error included, which no "
+            "catalogued cause carries; use it as a correction, the causes as the diagnosis"
+        )
+    if a > b:
+        notes.append(
+            f"the recommended model does not carry over: the {bud['figure']} gap grows "
+            f"({b * 1e6:.2f} -> {a * 1e6:.2f} µm)"
+        )
+    return (
+        {
+            "missing_effects": missing,
+            "nuisances": nuisances,
+            "no_catalogued_cause": [u["line"] for u in unexplained],
+            "below_threshold": below,
+            "p_none": sel.posterior.get(frozenset(), 0.0),
+            "threshold": threshold,
+            "figure": bud["figure"],
+            "before_m": b,
+            "before_se_m": tot.get("before_se_m"),
+            "after_m": a,
+            "after_se_m": tot.get("after_se_m"),
+            "baseline_after_m": base,
+            "baseline_after_se_m": tot.get("baseline_after_se_m"),
+            "noise_floor_m": tot["noise_floor_m"],
+            "baseline_wins": baseline_wins,
+        },
+        notes,
+    )
 
 
 @one_blas_thread
 def gap(
-    measured: Run,
-    simulated: Run,
+    measured: Run | None = None,
+    simulated: Run | None = None,
     *,
+    pairs: list[tuple[Run, Run]] | None = None,
     heldout: tuple[Run, Run] | list[tuple[Run, Run]] | None = None,
     train: list[tuple[Run, Run]] | None = None,
     split: float = 0.6,
+    threshold: float = THRESHOLD,
+    progress: Callable[[str, int, int], None] | None = None,
 ) -> GapResult:
-    """Diagnose the gap between ``measured`` and ``simulated``.
+    """Diagnose the gap between measured and simulated runs.
 
     Parameters
     ----------
-    measured, simulated : Run
+    measured, simulated : Run, optional
         One operating point, measured and modelled (the model started at the
         same shaft position, as one driven by the measured loads is).
-    heldout : (Run, Run) or list of them, optional
-        Pairs at other operating points on which the causes fitted here are
-        judged. Without any, both runs are split in time: the first ``split``
-        trains, the rest judges.
-    train : list of (Run, Run), optional
-        Further training pairs (other operating points fitted together).
+    pairs : list of (Run, Run), optional
+        A campaign: (measured, simulated) at each operating point. Every model
+        is fitted on all points but one and judged on the one left out, in
+        turn; the reported figure is a test figure (nested).
+    heldout, train : optional
+        The special case of one training pair (plus ``train``) judged on
+        ``heldout`` pairs. Without any of these, one pair is split in time.
+    threshold : float
+        A missing effect is recommended at this probability or above.
+    progress : callable, optional
+        ``progress(stage, done, total)``.
 
     Returns
     -------
     GapResult
     """
+    if not 0.0 < threshold < 1.0 or isinstance(threshold, bool):
+        raise GapError(f"threshold must be a probability in (0, 1), got {threshold!r}: e.g. 0.9")
+    given = list(pairs or [])
+    if measured is not None and simulated is not None:
+        given.insert(0, (measured, simulated))
+    elif (measured is None) != (simulated is None):
+        raise GapError("give both a measured and a simulated run (or pairs=[(m, s), ...])")
+    if not given:
+        raise GapError("nothing to diagnose: give a measured and a simulated run, or pairs=")
     notes: list[str] = []
     held_list: list[tuple[Run, Run]] = (
         [] if heldout is None else [heldout] if isinstance(heldout, tuple) else list(heldout)
     )
-    plan, label = _pairs(measured, simulated, held_list, list(train or []), split, notes)
+    plan, kind = _plan(given, held_list, list(train or []), split, notes)
+    tell = progress or (lambda stage, done, total: None)
+    tell("decomposing", 0, len(plan))
     terms = terms_for([r for m, s, *_ in plan for r in (m, s)])
-    labels = _labels([name for *_, name, _, _ in plan])
-    pairs = [
-        decompose_pair(m, s, terms, label, role, origin)
-        for (m, s, _, role, origin), label in zip(plan, labels, strict=True)
-    ]
-    train_pairs = [p for p in pairs if p.role == "train"]
-    held_pairs = [p for p in pairs if p.role == "heldout"]
-    alpha = measured.gearbox.pressure_angle_rad
-    ctx = _context(train_pairs)
-    missing, nuisance = candidate_causes(pairs, ctx)
-    search = Search(train_pairs, held_pairs, ctx)
-    ranking = rank(search, missing, nuisance)
-    rec = ranking.recommended
-    causes = cause_rows(search, ranking, train_pairs, held_pairs, alpha)
-    held_before = rms([orbit_gap(p.difference) for p in held_pairs])
-    held_after = held_gap(rec, held_pairs)
-    train_after = rms([orbit_gap(p.measured.phasor - rec.corrected[p.label]) for p in train_pairs])
-    rel_before = sum(_relative(p, p.difference) for p in held_pairs)
-    rel_after = sum(_relative(p, p.measured.phasor - rec.corrected[p.label]) for p in held_pairs)
-    floor = rms([_floor(p) for p in held_pairs])
-    if held_after > held_before:
+    labels = _labels([m.name for m, *_ in plan])
+    decomposed = []
+    for k, ((m, s, role, origin), label) in enumerate(zip(plan, labels, strict=True)):
+        decomposed.append(decompose_pair(m, s, terms, label, role, origin))
+        tell("decomposing", k + 1, len(plan))
+    des = _design(decomposed, kind)
+    ctx = _context(decomposed)
+    missing, nuisance = candidate_causes(decomposed, ctx)
+    ev = Evaluator(decomposed, ctx)
+    tell("selecting", 0, len(des.folds) + 1)
+    sel = select(ev, des, missing, nuisance, threshold)
+    count = [0]
+
+    def nested(d: Design) -> Selection:
+        count[0] += 1
+        tell("testing", count[0], len(groups))
+        return select(ev, d, missing, nuisance, threshold)
+
+    groups = _groups(des)
+    outcome: Outcome = predict_points(ev, sel, groups, lambda g: _inner(des, g), nested)
+    if outcome.kind == "validation":
         notes.append(
-            "the recommended causes do not carry over: the held-out gap grows "
-            f"({held_before * 1e6:.3f} -> {held_after * 1e6:.3f} µm)"
+            "too few operating points to hold one out of the selection: the gap after is a "
+            "validation figure (the points judged also chose the model)"
         )
-    order = sorted(
-        rec.causes,
-        key=lambda c: next(
-            (i for i, r in enumerate(causes) if r["effect"] == c.effect and r["kind"] == c.kind),
-            99,
-        ),
-    )
-    return GapResult(
-        runs=[
-            {
-                "name": p.measured.name if side == "measured" else p.simulated.name,
-                "side": side,
-                "pair": p.label,
-                "role": p.role,
-                "operating_point": (
-                    p.measured if side == "measured" else p.simulated
-                ).op.to_dict(),
-            }
-            for p in pairs
-            for side in ("measured", "simulated")
+    bud = budget(outcome, decomposed[0].keys)
+    rows = cause_rows(ev, sel, [*missing, *nuisance])
+    unexplained = unexplained_lines(ev, sel)
+    answer, more = _answer(rows, sel, bud, unexplained, threshold)
+    notes += more
+    probs = {"none": sel.posterior.get(frozenset(), 0.0), **sel.effect_probability}
+    runs = [
+        {
+            "name": p.measured.name if side == "measured" else p.simulated.name,
+            "side": side,
+            "pair": p.label,
+            "role": p.role,
+            "operating_point": (p.measured if side == "measured" else p.simulated).op.to_dict(),
+        }
+        for p in decomposed
+        for side in ("measured", "simulated")
+    ]
+    fits = sum(1 for _ in ev._fits)
+    design_doc = {
+        "kind": des.name,
+        "points": len(des.folds) if kind == "campaign" else len(decomposed),
+        "folds": [
+            {"fit": [decomposed[i].label for i in t], "judge": [decomposed[i].label for i in h]}
+            for t, h in des.folds
         ],
-        where=[row for p in pairs for row in where_rows(p)],
-        loadshare_where=[row for p in pairs for row in load_rows(p)],
-        causes=causes,
-        recommended=[c.effect for c in order],
-        gap={
-            "train_before_m": rms([orbit_gap(p.difference) for p in train_pairs]),
-            "train_after_m": train_after,
-            "heldout_before_m": held_before,
-            "heldout_after_m": held_after,
-            "noise_floor_m": floor,
-            "heldout_shrink": _shrink(held_before, held_after),
-            "heldout_shrink_above_floor": _shrink(held_before - floor, held_after - floor)
-            if held_before > floor
-            else 0.0,
-            "broadband_noise_m": rms(
-                [math.hypot(p.measured.noise_m, p.simulated.noise_m) for p in held_pairs]
-            ),
-            "model_error_m": math.sqrt(search.tau2[0]),
-            "model_error_relative": math.sqrt(search.rho2),
-            "heldout_per_pair": [
-                {
-                    "pair": p.label,
-                    "before_m": orbit_gap(p.difference),
-                    "after_m": orbit_gap(p.measured.phasor - rec.corrected[p.label]),
-                    "noise_floor_m": _floor(p),
-                }
-                for p in held_pairs
-            ],
-            "relative": {
-                "heldout_before": rel_before,
-                "heldout_after": rel_after,
-                "heldout_shrink": _shrink(rel_before, rel_after),
-            },
-        },
-        baseline=naive_baseline(train_pairs, held_pairs),
-        open_search=_open_search(plan[0][0], train_pairs[0]),
-        heldout=label,
-        pairs=pairs,
-        ranking=ranking,
+        "figure": outcome.kind,
+        "models_fitted": fits,
+    }
+    return GapResult(
+        answer=answer,
+        design=design_doc,
+        runs=runs,
+        where=[row for p in decomposed for row in where_rows(p)],
+        loadshare_where=[row for p in decomposed for row in load_rows(p)],
+        causes=rows,
+        probabilities=probs,
+        budget=bud,
+        unexplained=unexplained,
+        next_runs=next_runs(ev, sel, threshold),
+        open_search=_open_search(plan[0][0], decomposed[0]),
+        pairs=decomposed,
+        selection=sel,
+        evaluator=ev,
         notes=notes,
     )

@@ -1,9 +1,10 @@
 """The ``causes[]`` rows of a gap diagnosis: each cause's best model, described.
 
-For every cause the best model that contains it gives its score, its evidence
-(how much worse that model scores without it), its physical parameters with
-standard errors and units, the held-out gap it leaves, and the causes it
-cannot be told apart from, with the run that would separate them.
+For every candidate cause the best model that contains it gives its score,
+its evidence (how much worse that model scores without it), its probability,
+its physical parameters with standard errors (in SI and in engineering units:
+µm, mrad, µm/kN, %), and the validation gap it leaves. A parameter the points
+cannot determine has its SE reported as undetermined (None).
 """
 
 from __future__ import annotations
@@ -13,13 +14,11 @@ from typing import Any
 
 import numpy as np
 
-from orbitsr.diagnose.causes import Cause
-from orbitsr.diagnose.decompose import Pair
-from orbitsr.diagnose.search import ModelFit, Ranking, Search
+from orbitsr.diagnose.cause import Cause
+from orbitsr.diagnose.cv import Evaluator
+from orbitsr.diagnose.posterior import Scored, Selection
 
-__all__ = ["INDISTINGUISHABLE", "cause_rows", "held_gap", "orbit_gap", "rms"]
-
-INDISTINGUISHABLE = 10.0  # score units
+__all__ = ["cause_rows", "display", "orbit_gap", "rms", "validation_gap"]
 
 
 def orbit_gap(diff: np.ndarray) -> float:
@@ -31,9 +30,16 @@ def rms(values: list[float]) -> float:
     return float(math.sqrt(sum(v * v for v in values) / len(values))) if values else 0.0
 
 
-def held_gap(fit: ModelFit, held: list[Pair]) -> float:
-    """The held-out orbit gap ``fit`` leaves, RMS over the held-out pairs, m."""
-    return rms([orbit_gap(p.measured.phasor - fit.corrected[p.label]) for p in held])
+# SI unit -> (engineering unit, factor)
+_ENGINEERING = {
+    "m": ("µm", 1e6),
+    "rad": ("mrad", 1e3),
+    "m/kN": ("µm/kN", 1e6),
+    "m/(N·m)": ("µm/(kN·m)", 1e9),
+    "s": ("ms", 1e3),
+    "1": ("%", 100.0),
+    "deg": ("deg", 1.0),
+}
 
 
 def _unit(name: str) -> str:
@@ -41,6 +47,7 @@ def _unit(name: str) -> str:
         ("_m_per_Nm", "m/(N·m)"),
         ("_m_per_kN", "m/kN"),
         ("_rad", "rad"),
+        ("_deg", "deg"),
         ("_s", "s"),
         ("_m", "m"),
     ):
@@ -49,12 +56,27 @@ def _unit(name: str) -> str:
     return "1"
 
 
-def _parameters(fit: ModelFit, cause: Cause, train: list[Pair], alpha: float) -> dict[str, Any]:
-    raw = fit.parameters(cause)
+def display(value: float, se: float | None, unit: str, offset: float = 0.0) -> str:
+    """``1.23 ± 0.05 µm`` (``± undetermined`` where the SE is not known)."""
+    eng, f = _ENGINEERING.get(unit, (unit, 1.0))
+    v = (value - offset) * f
+    if se is None or not math.isfinite(se):
+        return f"{v:.3g} ± undetermined {eng}"
+    s = se * f
+    digits = max(0, min(4, 1 - math.floor(math.log10(abs(s)))) if s > 0 else 2)
+    return f"{v:.{digits}f} ± {s:.{digits}f} {eng}"
+
+
+def _param(value: float, se: float | None, unit: str, offset: float = 0.0) -> dict[str, Any]:
+    se = None if se is None or not math.isfinite(se) else se
+    return {"value": value, "se": se, "units": unit, "display": display(value, se, unit, offset)}
+
+
+def _parameters(scored: Scored, cause: Cause) -> dict[str, Any]:
+    raw = scored.fit.parameters(cause)
     out: dict[str, Any] = {}
-    names = list(raw)
     done: set[str] = set()
-    for name in names:
+    for name in raw:
         if name in done:
             continue
         if name.endswith("_re") and name[:-3] + "_im" in raw:
@@ -62,156 +84,86 @@ def _parameters(fit: ModelFit, cause: Cause, train: list[Pair], alpha: float) ->
             (re, sre), (im, sim) = raw[name], raw[stem + "_im"]
             amp = math.hypot(re, im)
             se = math.hypot(re * sre, im * sim) / amp if amp > 0 else math.hypot(sre, sim)
-            out[stem] = {"value": amp, "se": se, "units": _unit(stem)}
-            out[stem.removesuffix("_m") + "_phase_rad"] = {
-                "value": math.atan2(im, re),
-                "se": se / amp if amp > 0 else None,
-                "units": "rad",
-            }
+            unit = _unit(stem)
+            out[stem] = _param(amp, se, unit)
+            phase_se = se / amp if amp > 0 and math.isfinite(se) else None
+            out[stem.removesuffix("_m") + "_phase_rad"] = _param(
+                math.atan2(im, re), phase_se, "rad"
+            )
             done |= {name, stem + "_im"}
             continue
         value, se = raw[name]
-        out[name] = {"value": value, "se": None if math.isnan(se) else se, "units": _unit(name)}
-    if "gain_minus_1" in out:
-        g = out.pop("gain_minus_1")
-        out["gain"] = {"value": 1.0 + g["value"], "se": g["se"], "units": "1"}
-    if cause.effect == "carrier_runout" and cause.kind == "parameter_error" and "gain" in out:
-        # the model's ε_C from its backward 1p (Eqs. 1-2: radius ε_C cos α), recalibrated
-        k = next(i for i, t in enumerate(train[0].terms) if t.parts == (("carrier", 1),))
-        sim = abs(train[0].simulated.phasor[k, 1]) / math.cos(alpha)
-        g = out["gain"]
-        out["epsilon_C_corrected_m"] = {
-            "value": g["value"] * sim,
-            "se": (g["se"] or 0.0) * sim,
-            "units": "m",
-        }
+        if name == "gain_minus_1":
+            out["gain"] = _param(1.0 + value, se, "1", offset=1.0)
+            out["gain"]["display"] = "gain " + display(value, se, "1") + " from 1"
+        elif name == "gain":
+            out["gain"] = _param(value, se, "1", offset=1.0)
+        else:
+            out[name] = _param(value, se, _unit(name))
     if "shaft_angle_rad" in out:
-        out["shaft_angle_deg"] = {
-            "value": math.degrees(out["shaft_angle_rad"]["value"]),
-            "se": None,
-            "units": "deg",
-        }
+        v = out["shaft_angle_rad"]["value"]
+        out["shaft_angle_deg"] = _param(math.degrees(v), None, "deg")
     return out
 
 
-def _separating_run(a: Cause, b: Cause) -> str:
-    scalings = {a.scaling, b.scaling}
-    if "non_torque_load" in scalings or "loads" in scalings:
-        return f"a run at another non-torque load separates {a.effect} from {b.effect}"
-    if "torque" in scalings:
-        return f"a run at another torque separates {a.effect} from {b.effect}"
-    if {a.variant, b.variant} & {"start time"}:
-        return f"a run at another speed separates {a.effect} from {b.effect}"
-    if "simulation" in scalings:
-        return (
-            f"a run at an operating point where the model's own lines change separates "
-            f"{a.effect} from {b.effect}"
-        )
-    return f"a run at another operating point may separate {a.effect} from {b.effect}"
+def validation_gap(ev: Evaluator, sel: Selection, scored: Scored) -> float:
+    """RMS over judged points of the orbit gap ``scored``'s model leaves (each point
+    predicted from its fold's fitting points), m."""
+    gaps = []
+    for train, held in sel.design.folds:
+        fit = ev.fit(scored.model, train)
+        for i in held:
+            gaps.append(orbit_gap(ev.pairs[i].measured.phasor - ev.corrected(fit, i)))
+    return rms(gaps)
 
 
-def cause_rows(
-    search: Search, ranking: Ranking, train: list[Pair], held: list[Pair], alpha: float
-) -> list[dict[str, Any]]:
-    owners: dict[str, tuple[Cause, ModelFit]] = {}
-    for fit in ranking.best_for.values():
-        for c in fit.causes:
-            if ranking.best_for.get(c.key) is fit:
-                owners[c.key] = (c, fit)
-    # one entry per effect and kind: its best variant
-    best: dict[tuple[str, str], tuple[Cause, ModelFit]] = {}
-    for c, fit in owners.values():
+def _sigmoid(x: float) -> float:
+    return 1.0 / (1.0 + math.exp(-min(max(x, -700.0), 700.0)))
+
+
+def cause_rows(ev: Evaluator, sel: Selection, causes: list[Cause]) -> list[dict[str, Any]]:
+    """One row per effect and kind: its best variant's best model, described."""
+    best: dict[tuple[str, str], tuple[Cause, Scored]] = {}
+    for c in causes:
+        if not any(any(d.key == c.key for d in s.model) for s in sel.scored.values()):
+            continue
+        s = sel.best_for(c)
         k = (c.effect, c.kind)
-        if k not in best or (bool(fit.flags), fit.score) < (
-            bool(best[k][1].flags),
-            best[k][1].score,
-        ):
-            best[k] = (c, fit)
-    rec = ranking.recommended
-    base_score = ranking.empty.score
-
-    def evidence(c: Cause, fit: ModelFit) -> float:
-        """How much worse its best model scores without it: the cause's own share."""
-        return search.evaluate(tuple(d for d in fit.causes if d is not c)).score - fit.score
-
-    def shrinks_model(c: Cause, fit: ModelFit) -> bool:
-        """A shaft-fixed correction that makes the model's own present lines smaller."""
-        if c.kind != "missing_effect" or not c.free_phasor or c.scaling != "constant":
-            return False
-        contrib = search._contribution(fit, c)
-        change, present_lines = 0.0, False
-        for p in train:
-            s, add = p.simulated.phasor, contrib.get(p.label)
-            if add is None:
-                continue
-            cells = np.abs(add) > 0
-            present_lines |= bool((cells & search.ctx.simulated_present).any())
-            change += float(np.sum(np.abs(s + add)[cells] ** 2 - np.abs(s)[cells] ** 2))
-        return present_lines and change < 0
-
-    entries: list[tuple[dict[str, Any], Cause]] = []
-    for c, fit in best.values():
-        mis_sized = shrinks_model(c, fit)
-        entries.append(
-            (
-                {
-                    "effect": c.effect,
-                    "kind": "parameter_error" if mis_sized else c.kind,
-                    "variant": c.variant
-                    + (" (shrinks the model's own line)" if mis_sized else ""),
-                    "description": c.description,
-                    "scaling": c.scaling,
-                    "score": fit.score,
-                    "evidence": evidence(c, fit),
-                    "improvement": base_score - fit.score,
-                    "in_model": [d.effect for d in fit.causes if d is not c],
-                    "parameters": _parameters(fit, c, train, alpha),
-                    "components": c.components,
-                    "heldout_after_m": held_gap(fit, held),
-                    "physical": not fit.flags,
-                    "flags": fit.flags,
-                    "recommended": c in rec.causes,
-                },
-                c,
-            )
+        if k not in best or (s.usable, s.score) > (best[k][1].usable, best[k][1].score):
+            best[k] = (c, s)
+    rec = sel.recommended
+    rows: list[dict[str, Any]] = []
+    for c, s in best.values():
+        without = tuple(d for d in s.model if d.key != c.key)
+        base = sel.scored.get(frozenset(d.key for d in without))
+        evidence = s.score - base.score if base is not None else float("nan")
+        resized = c.key in s.mis_sized
+        kind = "parameter_error" if resized else c.kind
+        if kind == "missing_effect":
+            prob = sel.effect_probability.get(c.effect, 0.0)
+        elif any(d.key == c.key for d in rec.model):
+            prob = sel.nuisance_probability.get(c.key, _sigmoid(evidence))
+        else:
+            prob = _sigmoid(evidence) if math.isfinite(evidence) else 0.0
+        rows.append(
+            {
+                "effect": c.effect,
+                "kind": kind,
+                "variant": c.variant
+                + (" (the model's own lines, resized and turned)" if resized else ""),
+                "description": c.description,
+                "scaling": c.scaling,
+                "probability": prob,
+                "recommended": any(d.key == c.key for d in rec.model),
+                "score": s.score,
+                "evidence": evidence,
+                "in_model": [d.effect for d in s.model if d.key != c.key],
+                "parameters": _parameters(s, c),
+                "components": c.components,
+                "validation_after_m": validation_gap(ev, sel, s),
+                "physical": s.usable,
+                "flags": s.flags,
+            }
         )
-    # best model's score first; a cause whose own share is nil rides on another's model
-    entries.sort(key=lambda e: (not e[0]["physical"], e[0]["evidence"] <= 0, e[0]["score"]))
-    for r, c in entries:
-        twins = [
-            (o, oc)
-            for o, oc in entries
-            if o is not r
-            and o["kind"] == r["kind"] == "missing_effect"
-            and o["physical"]
-            and r["physical"]
-            and abs(o["score"] - r["score"]) < INDISTINGUISHABLE
-            and min(o["evidence"], r["evidence"]) > 0
-            and set(o["components"]) & set(r["components"])
-        ]
-        r["indistinguishable_from"] = [o["effect"] for o, _ in twins]
-        r["separated_by"] = [_separating_run(c, oc) for _, oc in twins]
-        # the same effect missing and mis-sized, equally supported: the runs cannot say
-        # whether the model lacks it or has it at the wrong size
-        other = next(
-            (
-                o
-                for o, _ in entries
-                if o["effect"] == r["effect"]
-                and {o["kind"], r["kind"]} == {"missing_effect", "parameter_error"}
-                and o["physical"]
-                and r["physical"]
-                and abs(o["score"] - r["score"]) < INDISTINGUISHABLE
-                and min(o["evidence"], r["evidence"]) > 0
-            ),
-            None,
-        )
-        r["other_kind_fits"] = None if other is None else other["kind"]
-        if other is not None:
-            lo, hi = sorted((r["score"], other["score"]))
-            r["separated_by"].append(
-                f"missing or mis-sized {r['effect']}: these runs score both alike "
-                f"({lo:.1f} and {hi:.1f}); a run at another speed or load, where the "
-                "model's own line and a missing one would change differently, separates them"
-            )
-    return [r for r, _ in entries]
+    rows.sort(key=lambda r: (not r["recommended"], -float(r["probability"]), -float(r["score"])))
+    return rows

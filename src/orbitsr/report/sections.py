@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -324,23 +323,31 @@ def _compare(inp: ReportInputs) -> dict[str, Any] | None:
 def _gap(inp: ReportInputs) -> dict[str, Any] | None:
     if inp.gap is None:
         return None
-    doc = inp.gap.to_dict()
-    pairs = inp.gap.pairs
-    train = next(p for p in pairs if p.role == "train")
-    held = [p for p in pairs if p.role == "heldout"]
-    rec = inp.gap.ranking.recommended if inp.gap.ranking is not None else None
-    first = [w for w in doc["where"] if w["pair"] == train.label]
+    from orbitsr.report.gapfig import budget_bars
+
+    result = inp.gap
+    doc = result.to_dict()
+    pairs = result.pairs
+    first = [w for w in doc["where"] if w["pair"] == pairs[0].label]
     departs = [w for w in first if w["channel"] == "orbit" and w["status"] != "agrees"]
+    ev, sel = result.evaluator, result.selection
+    orbit = ""
+    if ev is not None and sel is not None and sel.design.folds:
+        train, held = sel.design.folds[-1]
+        fit = ev.fit(sel.recommended.model, train)
+        orbit = figures.heldout_orbits(pairs[held[0]], ev.corrected(fit, held[0]))
+    a = doc["answer"]
+    names = ", ".join(m["effect"] for m in a["missing_effects"]) or "no catalogued missing effect"
     return {
         "doc": doc,
-        "title": f"{Path(train.measured.name).name} vs {Path(train.simulated.name).name}",
+        "title": f"{names}: orbit gap {a['before_m'] * 1e6:.2f} → {a['after_m'] * 1e6:.2f} µm "
+        f"({a['figure']} figure)",
         "where": sorted(departs, key=lambda w: -w["difference_m"])[:16],
         "figure": figures.gap_bars(first),
+        "budget": budget_bars(doc["budget"]),
         "spectra": [figures.line_spectra(p) for p in pairs[:3]],
-        "orbit": figures.heldout_orbits(held[0], rec.corrected[held[0].label])
-        if held and rec is not None
-        else "",
-        "causes": [c for c in doc["causes"] if c["physical"] and c["evidence"] > 0],
+        "orbit": orbit,
+        "causes": [c for c in doc["causes"] if c["probability"] >= 0.01 or c["recommended"]],
     }
 
 

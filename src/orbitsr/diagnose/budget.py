@@ -1,0 +1,216 @@
+"""How far the gap shrinks, measured where nothing was chosen: the test figure and its budget.
+
+*Test figure* (nested cross-validation): for every operating point in turn,
+the whole selection (model space, weights, recommendation) runs on the other
+points alone, the recommended model is fitted on them, and the point left out
+is predicted. The point neither fitted nor selected the model, so its gap is
+a test figure. The *validation* figure (the recommended model of the full
+selection, each point predicted from the others) is named so where shown.
+
+*Budget*: the test gap of every line and in total (µm, RMS over the test
+points), split in sequence: explained by the nuisance causes (the
+recommended model without its missing effects, fitted alone), explained by
+the recommended missing effects on top, the model-form residual left above
+the noise floor, and the noise floor (the phasors' own estimation error).
+The parts add up to the gap before.
+
+*Naive baseline*: every line's mean measured − simulated difference over the
+fitting points added to the simulation of the point predicted: it copies any
+constant difference across points, whatever its cause.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from orbitsr.diagnose.cv import Evaluator
+from orbitsr.diagnose.posterior import Design, Selection
+
+__all__ = ["Outcome", "Prediction", "averaged", "baseline_remaining", "budget", "predict_points"]
+
+MIN_WEIGHT = 1e-3  # hypotheses lighter than this are left out of the average
+
+
+@dataclass
+class Prediction:
+    """One judged point: its orbit gap per line before, after the nuisances, after all,
+    after the baseline, and its noise floor (K,) in m, and the model that predicted it."""
+
+    pair: int
+    before: np.ndarray
+    nuisance: np.ndarray
+    after: np.ndarray
+    averaged: np.ndarray
+    baseline: np.ndarray
+    floor: np.ndarray
+    recommended: list[str]
+
+
+@dataclass
+class Outcome:
+    """Test (or validation) predictions of every judged point."""
+
+    kind: str  # "test" or "validation"
+    predictions: list[Prediction]
+
+
+def _lines(r: np.ndarray) -> np.ndarray:
+    """Per line √(|F|² + |B|²) of a (K, 2) array."""
+    return np.sqrt(np.sum(np.abs(r) ** 2, axis=1))
+
+
+def baseline_remaining(ev: Evaluator, train: tuple[int, ...], i: int) -> np.ndarray:
+    """Pair ``i``'s orbit difference after adding the mean difference of ``train`` (K, 2)."""
+    diff = np.mean([ev.pairs[j].difference * np.conj(ev.pairs[j].rotation) for j in train], axis=0)
+    p = ev.pairs[i]
+    return p.difference - diff * p.rotation
+
+
+def averaged(ev: Evaluator, sel: Selection, train: tuple[int, ...], i: int) -> np.ndarray:
+    """Pair ``i``'s corrected simulation averaged over the hypotheses by their weights."""
+    total = np.zeros_like(ev.pairs[i].simulated.phasor)
+    mass = 0.0
+    for h, w in sel.posterior.items():
+        if w < MIN_WEIGHT:
+            continue
+        total += w * ev.corrected(ev.fit(sel.hypotheses[h].model, train), i)
+        mass += w
+    return total / mass
+
+
+def _predict(ev: Evaluator, sel: Selection, train: tuple[int, ...], i: int) -> Prediction:
+    rec = sel.recommended.model
+    nuis = tuple(c for c in rec if c.kind != "missing_effect")
+    p = ev.pairs[i]
+    full, part = ev.fit(rec, train), ev.fit(nuis, train)
+    return Prediction(
+        pair=i,
+        before=_lines(p.difference),
+        nuisance=_lines(p.measured.phasor - ev.corrected(part, i)),
+        after=_lines(p.measured.phasor - ev.corrected(full, i)),
+        averaged=_lines(p.measured.phasor - averaged(ev, sel, train, i)),
+        baseline=_lines(baseline_remaining(ev, train, i)),
+        floor=np.sqrt(np.sum(2.0 * p.difference_var, axis=1)),
+        recommended=sorted(sel.recommended.hypothesis),
+    )
+
+
+def predict_points(
+    ev: Evaluator,
+    selection: Selection,
+    groups: list[tuple[int, ...]],
+    inner: Callable[[tuple[int, ...]], Design | None],
+    run_select: Callable[[Design], Selection],
+) -> Outcome:
+    """Nested predictions of every judged group; validation ones where none can be nested.
+
+    ``inner(group)``: the design without ``group`` (None when too few points
+    remain to select on).
+    """
+    out: list[Prediction] = []
+    for group in groups:
+        sub = inner(group)
+        if sub is None:
+            val = [
+                _predict(ev, selection, train, i)
+                for train, held in selection.design.folds
+                for i in held
+            ]
+            return Outcome("validation", val)
+        sel = run_select(sub)
+        out += [_predict(ev, sel, sub.fit_points, i) for i in group]
+    return Outcome("test", out)
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(math.sqrt(np.mean(x**2))) if x.size else 0.0
+
+
+def _rms_se(x: np.ndarray) -> float:
+    """Standard error of an RMS over points (delta method on the mean square)."""
+    n = x.size
+    if n < 2:
+        return float("nan")
+    r = _rms(x)
+    if r == 0:
+        return 0.0
+    return float(np.std(x**2, ddof=1) / math.sqrt(n) / (2 * r))
+
+
+def _split(before, nuis, after, avg, floor) -> dict[str, Any]:
+    """Sequential parts (m) that add up to ``before``: nuisances, recommended causes,
+    causes below the threshold (the weighted average's further gain), model-form
+    residual, noise floor (each step clipped so that no part is negative)."""
+    b, n, a, v, f = (_rms(x) for x in (before, nuis, after, avg, floor))
+    f = min(f, b)
+    v_c = min(max(v, f), b)
+    a_c = min(max(a, v_c), b)
+    n_c = min(max(n, a_c), b)
+    return {
+        "before_m": b,
+        "explained_by_nuisances_m": b - n_c,
+        "explained_by_causes_m": n_c - a_c,
+        "explained_below_threshold_m": a_c - v_c,
+        "model_form_residual_m": v_c - f,
+        "noise_floor_m": f,
+        "after_nuisances_m": n,
+        "after_m": a,
+        "after_averaged_m": v,
+    }
+
+
+def budget(outcome: Outcome, keys: list[str]) -> dict[str, Any]:
+    """The gap budget per line and in total, with the baseline beside it."""
+    pr = outcome.predictions
+    stack = {
+        name: np.array([getattr(p, name) for p in pr])  # (points, K)
+        for name in ("before", "nuisance", "after", "averaged", "baseline", "floor")
+    }
+    lines: list[dict[str, Any]] = []
+    for k, key in enumerate(keys):
+        cols = {n: v[:, k] for n, v in stack.items()}
+        row: dict[str, Any] = {
+            "line": key,
+            **_split(
+                cols["before"], cols["nuisance"], cols["after"], cols["averaged"], cols["floor"]
+            ),
+        }
+        row["baseline_after_m"] = _rms(cols["baseline"])
+        if row["before_m"] > 0:
+            lines.append(row)
+    tot = {n: np.sqrt(np.sum(v**2, axis=1)) for n, v in stack.items()}  # per point
+    total = _split(tot["before"], tot["nuisance"], tot["after"], tot["averaged"], tot["floor"])
+    total |= {
+        "before_se_m": _rms_se(tot["before"]),
+        "after_se_m": _rms_se(tot["after"]),
+        "after_averaged_se_m": _rms_se(tot["averaged"]),
+        "baseline_after_m": _rms(tot["baseline"]),
+        "baseline_after_se_m": _rms_se(tot["baseline"]),
+        "per_point": [
+            {
+                "pair": p.pair,
+                "before_m": float(tb),
+                "after_m": float(ta),
+                "after_averaged_m": float(tv),
+                "baseline_after_m": float(tl),
+                "noise_floor_m": float(tf),
+                "recommended": p.recommended,
+            }
+            for p, tb, ta, tv, tl, tf in zip(
+                pr,
+                tot["before"],
+                tot["after"],
+                tot["averaged"],
+                tot["baseline"],
+                tot["floor"],
+                strict=True,
+            )
+        ],
+    }
+    lines.sort(key=lambda r: -float(r["before_m"]))
+    return {"figure": outcome.kind, "total": total, "lines": lines}
