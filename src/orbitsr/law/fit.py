@@ -23,7 +23,7 @@ from scipy.optimize import least_squares
 
 from orbitsr.law.forms import Form, evaluate, to_sympy
 
-__all__ = ["FittedForm", "fit_form", "predict_form"]
+__all__ = ["FittedForm", "fit_form", "predict_form", "scaled_covariance"]
 
 # θ in the variables' own units (kN, kN·m, rpm): twelve decades of each sign
 _GRID = np.concatenate([-np.logspace(6, -6, 97), np.logspace(-6, 6, 97)])
@@ -42,7 +42,7 @@ class FittedForm:
         Intercept (when the form has one) then each term's scale, in the
         response's units.
     theta : float or None
-        The inner constant (in the scaled variables), None when there is none.
+        The inner constant (in the variables' own units), None when there is none.
     chi2 : float
         Σ w (y − ŷ)².
     """
@@ -169,26 +169,63 @@ def polish(
             sol = least_squares(resid, p0, method="lm", x_scale="jac", max_nfev=200 * p0.size)
         if np.isfinite(sol.x).all() and np.sum(resid(sol.x) ** 2) <= np.sum(resid(p0) ** 2):
             best = sol.x
-    cov = np.full((best.size, best.size), np.nan)
     with np.errstate(all="ignore"):  # a step into where the form is undefined reads 1e150
-        jac = jacobian(resid, best)
-        info = jac.T @ jac
-        if np.isfinite(info).all():
-            with contextlib.suppress(np.linalg.LinAlgError):  # cov stays NaN: SE n/a
-                cov = np.linalg.pinv(info)
+        cov = scaled_covariance(jacobian(resid, best))
     theta = float(best[-1]) if fitted.theta is not None else None
     outer = best[:-1] if fitted.theta is not None else best
     chi2 = float(np.sum(resid(best) ** 2))
     return FittedForm(fitted.form, np.array(outer), theta, chi2), cov
 
 
+def scaled_covariance(jac: np.ndarray) -> np.ndarray:
+    """(JᵀJ)⁻¹ computed on unit-norm columns, NaN where it is not defined.
+
+    The constants of one law differ by many decades (an intercept of 8 µm, a
+    scale of 5e-4 µm/kN², a pole at 617.7 kN): inverting JᵀJ as it is loses
+    the small directions to round-off (an SE of 1e-14 where 4.1 is right).
+    With D the column norms, (JᵀJ)⁻¹ = D⁻¹ ((JD⁻¹)ᵀ(JD⁻¹))⁻¹ D⁻¹ exactly, and
+    the scaled matrix is as well conditioned as the problem allows.
+    """
+    p = jac.shape[1]
+    cov = np.full((p, p), np.nan)
+    if not np.isfinite(jac).all():
+        return cov
+    norms = np.linalg.norm(jac, axis=0)
+    if (norms == 0).any():
+        return cov  # a constant the data do not see: its SE is not defined
+    js = jac / norms
+    with contextlib.suppress(np.linalg.LinAlgError):  # cov stays NaN: SE n/a
+        inner = np.linalg.pinv(js.T @ js, rcond=1e-12, hermitian=True)
+        cov = inner / np.outer(norms, norms)
+    return cov
+
+
 def jacobian(resid: Callable[[np.ndarray], np.ndarray], p: np.ndarray) -> np.ndarray:
-    """Forward-difference Jacobian of ``resid`` at ``p`` (steps relative to each constant)."""
+    """Central-difference Jacobian of ``resid`` at ``p`` (steps relative to each constant).
+
+    A step that leaves the form's domain (a square root of a negative, read as
+    the 1e150 residual) would give a column of 1e150/h and an SE of 1e-14: the
+    derivative is then taken one-sided, on the side where the law is defined.
+    """
     f0 = resid(p)
     cols = []
     for j in range(p.size):
         h = 1e-6 * max(abs(p[j]), 1e-3)
-        q = p.copy()
-        q[j] += h
-        cols.append((resid(q) - f0) / h)
+        up, down = p.copy(), p.copy()
+        up[j] += h
+        down[j] -= h
+        fu, fd = resid(up), resid(down)
+        bad_u, bad_d = _undefined(fu), _undefined(fd)
+        if not bad_u and not bad_d:
+            cols.append((fu - fd) / (2 * h))
+        elif not bad_u:
+            cols.append((fu - f0) / h)
+        elif not bad_d:
+            cols.append((f0 - fd) / h)
+        else:
+            cols.append(np.full_like(f0, np.nan))
     return np.stack(cols, axis=1)
+
+
+def _undefined(r: np.ndarray) -> bool:
+    return bool((~np.isfinite(r)).any() or (np.abs(r) >= 1e149).any())

@@ -21,7 +21,7 @@ import sympy as sp
 from scipy.optimize import least_squares
 
 from orbitsr.exceptions import LawError
-from orbitsr.law.fit import jacobian
+from orbitsr.law.fit import jacobian, scaled_covariance
 from orbitsr.law.search import UNIT, Candidate, Front, _pareto
 
 __all__ = ["operon_amplitude"]
@@ -151,10 +151,7 @@ def _se(fn: Any, p: np.ndarray, x: np.ndarray, w: np.ndarray) -> np.ndarray:
         with np.errstate(all="ignore"):
             return sw * np.broadcast_to(fn(*x.T, *q), (x.shape[0],))
 
-    jac = jacobian(weighted, p)
-    if not np.isfinite(jac).all():
-        return np.full(p.size, math.nan)
-    return np.sqrt(np.clip(np.diag(np.linalg.pinv(jac.T @ jac)), 0, None))
+    return np.sqrt(np.clip(np.diag(scaled_covariance(jacobian(weighted, p))), 0, None))
 
 
 def _loo(fn: Any, p: np.ndarray, x: np.ndarray, y: np.ndarray, w: np.ndarray) -> float:

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from orbitsr.law.fit import FittedForm, fit_form, polish, predict_form
+from orbitsr.law.fit import FittedForm, fit_form, polish, predict_form, scaled_covariance
 from orbitsr.law.forms import Form, enumerate_forms, n_symbols
 
 __all__ = ["Candidate", "Front", "n_symbols", "search_amplitude", "search_phasor", "select"]
@@ -95,7 +95,12 @@ def _pareto(cands: list[Candidate]) -> list[Candidate]:
     return out
 
 
-def _parameters(values: np.ndarray, cov: np.ndarray, scale: float, names: list[str]) -> list:
+def _parameters(
+    values: np.ndarray, cov: np.ndarray, scale: np.ndarray | float, names: list[str]
+) -> list:
+    """Each constant with its SE, both multiplied by ``scale`` (the constant's unit):
+    an SE is always in the unit of its value."""
+    values = np.asarray(values, float) * scale
     se = np.sqrt(np.clip(np.diag(cov), 0, None)) * scale
     return [
         {"name": n, "value": float(v), "se": float(s)}
@@ -124,7 +129,7 @@ def _candidate_from(
         chi2=pol.chi2,
         n_parameters=form.n_parameters,
         expression=pol.sympy(_symbols(names), unit=UNIT),
-        parameters=_parameters(pol.packed * unit, cov, 1.0, labels),
+        parameters=_parameters(pol.packed, cov, unit, labels),
         predict=predict,
         fitted=pol,
     )
@@ -170,8 +175,8 @@ def _loo_amplitude(cand: Candidate, x: np.ndarray, y: np.ndarray, w: np.ndarray)
     errs = []
     for i in range(y.size):
         keep = np.arange(y.size) != i
-        if keep.sum() <= fitted.form.n_parameters:
-            return math.nan
+        if keep.sum() < fitted.form.n_parameters:
+            return math.nan  # the other runs do not determine the constants
         f = fit_form(fitted.form, x[keep], y[keep], w[keep])
         if f is None:
             errs.append(math.inf)
@@ -231,8 +236,8 @@ def search_phasor(
             coef, *_ = np.linalg.lstsq(aw, p * sw, rcond=None)
             pred = a @ coef
             chi2 = float(np.sum(wa * (np.abs(pred) - amp) ** 2))
-            # covariance of the complex coefficients (per-axis)
-            cov = np.linalg.pinv((aw.conj().T @ aw).real)
+            # covariance of the complex coefficients (per axis), on scaled columns
+            cov = scaled_covariance(np.asarray(aw.real, float))
             mono = [sp.Mul(*[s**e for s, e in zip(sym, ex, strict=True)]) for ex in exps]
             re = sum(
                 (sp.Float(c.real * UNIT, 15) * m for c, m in zip(coef, mono, strict=True)),
