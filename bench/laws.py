@@ -1,10 +1,18 @@
-"""Law search cost: the embedded engine on a 3-variable, 10-run table, complexity ≤ 9.
+"""Law search cost: a table of four components, as ``orbitsr laws`` searches it.
 
-Usage: ``python bench/laws.py [--repeats N]``. Times the amplitude and phasor
-searches of one component (the decomposition of the runs is not included:
-it is the gap diagnosis's, benchmarked there) for 1, 2 and 3 variables, and
-prints each median with its ratio to the 1-variable search of the same run.
-Target (issue 17): ≤ 10 s for 3 variables, 10 runs, complexity ≤ 9.
+Usage: ``python bench/laws.py [--repeats N] [--workers K]``. For each case
+(7 runs × 1 variable, 12 × 2, 12 × 3; complexity ≤ 9) it times what
+:func:`orbitsr.laws` does after the decomposition (the gap diagnosis's,
+benchmarked there): the enumeration (afresh each repeat, as a new process
+would), then for each of four components (one following a law, three
+constant, as ``tests/independent/lawgen.py`` writes them) the amplitude and
+phasor searches and the selection, with its span checks and identifiability.
+
+Machines here are shared, so absolute seconds mean little: each case is also
+timed in one process, and against the fits alone done as before issue 26
+(every form fitted on its own, one process; no polish, LOO or selection, so
+a lower bound of the old cost), in the same run, and the ratio printed.
+Targets (issue 26), medians of 3 on 2 cores: 3 s, 10 s, 30 s.
 """
 
 from __future__ import annotations
@@ -15,48 +23,80 @@ import time
 
 import numpy as np
 
-from orbitsr.law.forms import enumerate_forms
-from orbitsr.law.search import _forms, n_symbols, search_amplitude, search_phasor, select
+from orbitsr.law.fit import fit_form
+from orbitsr.law.forms import n_symbols
+from orbitsr.law.search import _forms, max_parameters, search_amplitude, search_phasor
+from orbitsr.law.select import choose
+
+CASES = ((7, 1, 3.0), (12, 2, 10.0), (12, 3, 30.0))
+NAMES = ["non_torque_load_kN", "torque_kNm", "speed_rpm"]
+UM = 1e-6
 
 
-def table(n_vars: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def tables(n_runs: int, n_vars: int, seed: int = 0) -> tuple[np.ndarray, list[tuple]]:
+    """Operating points and four components' (phasor, var, se): one law, three constants."""
     rng = np.random.default_rng(seed)
-    f = rng.uniform(-200, 200, 10)
-    t = rng.uniform(100, 400, 10)
-    n = rng.uniform(15, 25, 10)
+    f = np.linspace(-200, 200, n_runs)
+    t = rng.uniform(100, 400, n_runs)
+    n = rng.uniform(15, 25, n_runs)
     x = np.column_stack([f, t, n])[:, :n_vars]
-    phasor = (8e-6 + 5e-10 * f**2) * np.exp(0.4j) + 2e-8 * t * (n_vars > 1)
-    se = np.full(10, 5e-8)
-    phasor = phasor + rng.normal(0, 5e-8, 10) + 1j * rng.normal(0, 5e-8, 10)
-    return x, phasor, se**2, se
+    se = np.full(n_runs, 0.05 * UM)
+    out = []
+    laws = [
+        (8e-6 + 5e-10 * f**2) * np.exp(0.4j) + 2e-8 * t * (n_vars > 1) + 1e-7 * n * (n_vars > 2),
+        np.full(n_runs, 40e-6 * np.exp(0.6j)),
+        np.full(n_runs, 3e-6 * np.exp(-1.1j)),
+        np.full(n_runs, 12e-6 * np.exp(2.0j)),
+    ]
+    for p in laws:
+        noisy = p + (rng.normal(0, 0.05, n_runs) + 1j * rng.normal(0, 0.05, n_runs)) * UM
+        out.append((noisy, se**2, se))
+    return x, out
 
 
-def once(n_vars: int) -> float:
-    x, p, var, se = table(n_vars)
-    names = ["non_torque_load_kN", "torque_kNm", "speed_rpm"][:n_vars]
+def search(n_runs: int, n_vars: int, k: int | None) -> float:
+    x, comps = tables(n_runs, n_vars)
+    names = NAMES[:n_vars]
+    _forms.cache_clear()  # every repeat enumerates again, as a fresh process would
     t0 = time.perf_counter()
-    amp = search_amplitude(x, np.abs(p), se, names, 9)
-    pha = search_phasor(x, p, var, se, names)
-    select([amp, pha], 10, n_symbols(n_vars))
+    for p, var, se in comps:
+        amp = search_amplitude(x, np.abs(p), se, names, 9, n_workers=k)
+        pha = search_phasor(x, p, var, se, names)
+        choose([amp, pha], x, se, names, n_symbols(n_vars))
+    return time.perf_counter() - t0
+
+
+def before(n_runs: int, n_vars: int) -> float:
+    """A lower bound of the pre-issue-26 cost: each form fitted on its own."""
+    x, comps = tables(n_runs, n_vars)
+    _forms.cache_clear()
+    t0 = time.perf_counter()
+    forms = _forms(n_vars, 9, max_parameters(n_runs))
+    for p, _var, se in comps:
+        y, w = np.abs(p) / UM, 1 / (se / UM) ** 2
+        for form in forms:
+            fit_form(form, x, y, w)
     return time.perf_counter() - t0
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--workers", type=int, default=None)
     args = parser.parse_args()
-    for v in (1, 2, 3):
-        t0 = time.perf_counter()
-        n = len(enumerate_forms(v, 9, 4))
-        print(f"enumeration, {v} variable(s): {n} forms in {time.perf_counter() - t0:.2f} s")
-    results = {}
-    for v in (1, 2, 3):
-        _forms.cache_clear()  # every repeat enumerates again, as a fresh process would
-        results[v] = statistics.median(once(v) for _ in range(args.repeats))
-    base = results[1]
-    print(f"{'variables':>10s} {'median s':>9s} {'× 1 variable':>13s} {'target 10 s':>12s}")
-    for v, t in results.items():
-        print(f"{v:>10d} {t:9.2f} {t / base:13.1f} {'met' if t <= 10 else 'MISSED':>12s}")
+    print(
+        f"{'runs×vars':>10s} {'median s':>9s} {'range s':>13s} {'1 process s':>12s} "
+        f"{'before s':>9s} {'× before':>9s} {'target':>7s}"
+    )
+    for n_runs, n_vars, target in CASES:
+        now = [search(n_runs, n_vars, args.workers) for _ in range(args.repeats)]
+        one = [search(n_runs, n_vars, 1) for _ in range(args.repeats)]
+        old = [before(n_runs, n_vars) for _ in range(args.repeats)]
+        m, m1, mo = statistics.median(now), statistics.median(one), statistics.median(old)
+        print(
+            f"{n_runs:>5d}×{n_vars:<4d} {m:9.2f} {min(now):6.2f}–{max(now):<6.2f} {m1:12.2f} "
+            f"{mo:9.2f} {m / mo:9.2f} {target:5.0f} s {'met' if m <= target else 'MISSED'}"
+        )
 
 
 if __name__ == "__main__":

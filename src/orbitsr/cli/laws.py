@@ -116,39 +116,45 @@ def laws(
 
 
 def _render(doc: dict[str, Any], show_all: bool) -> None:
+    from orbitsr.law.names import legend, range_text, symbol
+
     con = _console()
     names = list(doc["variables"])
-    runs = Table(title="runs", title_justify="left")
-    runs.add_column("run", no_wrap=True)
-    for n in names:
-        runs.add_column(n, justify="right", no_wrap=True)
-    for r in doc["runs"]:
-        runs.add_row(escape(Path(r["run"]).name), *(f"{r[n]:.4g}" for n in names))
-    con.print(runs)
+    order = _by_operating_point(doc["runs"], names)
     for law in doc["laws"]:
         head = f"[bold]{escape(law['component'])}[/bold] ({law['whirl']} whirl, "
         head += f"{law['frequency_hz']:.4f} Hz)"
         if law["expression"] is None:
-            con.print(head + ": no law")
+            con.print(head + ": no law" + "".join(f"\n  ! {escape(f)}" for f in law["flags"]))
             continue
-        loo = law["loo_rmse_m"]
+        amp = "A_" + law["component"].split("_")[-1]
         con.print(head)
-        con.print(f"  amplitude (m) = {escape(_short(law['expression']))}")
+        con.print(f"  [bold]{escape(amp)} = {escape(law['law_um'])} µm[/bold]")
+        con.print(f"  {escape(_constants(law))}")
+        sup = "; ".join(range_text(v, *law["support"][v]) for v in names)
+        chk = "; ".join(range_text(v, *law["checked_range"][v]) for v in names)
+        con.print(f"  supported on {escape(sup)}; checked for poles on {escape(chk)}")
+        loo = law["loo_rmse_m"]
         con.print(
             f"  from the {law['quantity']} front; leave-one-run-out error "
             + ("n/a" if loo is None else f"{loo * 1e6:.3g} µm")
             + f"; scatter beyond the runs' SEs s² = {law['variance_factor']:.2f}"
         )
-        amps = ", ".join(
-            f"{d['amplitude_m'] * 1e6:.2f}±{d['se_m'] * 1e6:.2f}" for d in law["data"]
+        for flag in law["flags"]:
+            con.print(f"  [yellow]! {escape(flag)}[/yellow]")
+        rows = [law["data"][i] for i in order]
+        measured = ", ".join(
+            "/".join(f"{r[v]:.4g}" for v in names)
+            + f": {r['amplitude_m'] * 1e6:.2f}±{r['se_m'] * 1e6:.2f}"
+            for r in rows
         )
-        con.print(f"  measured µm: {amps}")
+        con.print(f"  measured µm at {escape('/'.join(symbol(v) for v in names))}: {measured}")
         if show_all:
             front = Table(
                 title=f"Pareto fronts of {escape(law['component'])}", title_justify="left"
             )
-            for col in ("front", "cx", "loss", "score", "MDL", "LOO µm", "law"):
-                front.add_column(col, justify="left" if col in ("front", "law") else "right")
+            for col in ("front", "cx", "loss", "score", "MDL", "LOO µm", "law (µm)"):
+                front.add_column(col, justify="left" if col in ("front", "law (µm)") else "right")
             for m in law["pareto"]:
                 front.add_row(
                     m["quantity"].replace("_m", ""),
@@ -157,15 +163,33 @@ def _render(doc: dict[str, Any], show_all: bool) -> None:
                     f"{m['score']:.3f}",
                     "" if m["bic"] is None else f"{m['bic']:.1f}",
                     "" if m["loo_rmse_m"] is None else f"{m['loo_rmse_m'] * 1e6:.3f}",
-                    ("★ " if m["selected"] else "") + escape(_short(m["expression"])),
+                    ("★ " if m["selected"] else "") + escape(m.get("law_um") or ""),
                 )
             con.print(front)
+    con.print(f"[dim]{escape(legend(names))}[/dim]")
+    runs = Table(title="runs, by operating point", title_justify="left")
+    runs.add_column("run", no_wrap=True)
+    for n in names:
+        runs.add_column(n, justify="right", no_wrap=True)
+    for i in order:
+        r = doc["runs"][i]
+        runs.add_row(escape(Path(r["run"]).name), *(f"{r[n]:.4g}" for n in names))
+    con.print(runs)
     for note in doc["notes"]:
         con.print(f"note: {escape(note)}")
 
 
-def _short(expression: str) -> str:
-    """The law with 5 significant digits (the JSON keeps them all)."""
-    import sympy as sp
+def _by_operating_point(runs: list[dict[str, Any]], names: list[str]) -> list[int]:
+    return sorted(range(len(runs)), key=lambda i: tuple(runs[i][n] for n in names))
 
-    return str(sp.N(sp.sympify(expression), 5))
+
+def _constants(law: dict[str, Any]) -> str:
+    """``form a + b·F²: a = 7.991 ± 0.021, b = 5.003e-4 ± 2.1e-6`` (the µm law's)."""
+    from orbitsr.law.names import _number
+
+    parts = []
+    for p in law["parameters"]:
+        name = p.get("letter", p["name"])
+        um = 1e6 if p.get("unit") == "m" else 1.0
+        parts.append(f"{name} = {_number(p['value'] * um)} ± {_number(p['se'] * um)}")
+    return f"{law['form']}: " + ", ".join(parts) + " (constants of the law in µm)"

@@ -16,14 +16,29 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
+import numpy as np
+
 from orbitsr.exceptions import LawError
 from orbitsr.law.result import LAWS_SCHEMA, Law, Laws
-from orbitsr.law.search import n_symbols, search_amplitude, search_phasor, select
+from orbitsr.law.safety import check_box
+from orbitsr.law.search import max_parameters, n_symbols, search_amplitude, search_phasor
+from orbitsr.law.select import Selection, choose
 from orbitsr.law.table import VARIABLES, LawTable, law_table
 from orbitsr.run import Run
 from orbitsr.threads import one_blas_thread
 
-__all__ = ["LAWS_SCHEMA", "VARIABLES", "Law", "LawTable", "Laws", "law_table", "laws"]
+__all__ = [
+    "LAWS_SCHEMA",
+    "VARIABLES",
+    "Law",
+    "LawTable",
+    "Laws",
+    "Selection",
+    "check_box",
+    "law_table",
+    "laws",
+    "support",
+]
 
 log = logging.getLogger(__name__)
 ENGINES = ("embedded", "operon")
@@ -38,6 +53,7 @@ def laws(
     components: Sequence[str] | None = None,
     window_s: float | None = None,
     progress: Callable[[int, int], None] | None = None,
+    workers: int | None = None,
 ) -> Laws:
     """Discover each component's law across ``runs``.
 
@@ -61,6 +77,9 @@ def laws(
         own operating point (laws within a long run whose load varies).
     progress : callable, optional
         ``progress(done, total)`` after each component.
+    workers : int, optional
+        Processes the fits are shared between (default: two where two cores
+        are free and this is not itself a worker process, else one).
 
     Returns
     -------
@@ -89,6 +108,13 @@ def laws(
             f"window_s must be a positive number of seconds, got {window_s!r} "
             f"({type(window_s).__name__}): give e.g. 60.0"
         )
+    if workers is not None and (
+        isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1
+    ):
+        raise LawError(
+            f"workers must be a whole number of processes, 1 or more, got {workers!r}: "
+            "give e.g. 2, or None for two where two cores are free"
+        )
     if isinstance(runs, (str, Path, Run)) or not isinstance(runs, Iterable):
         raise LawError(
             f"runs must be a list of three or more runs or run files, got {runs!r:.80}: "
@@ -116,14 +142,35 @@ def laws(
 
             amp = operon_amplitude(x, data.amplitude_m, data.amplitude_se_m, names, max_complexity)
         else:
-            amp = search_amplitude(x, data.amplitude_m, data.amplitude_se_m, names, max_complexity)
+            amp = search_amplitude(
+                x,
+                data.amplitude_m,
+                data.amplitude_se_m,
+                names,
+                max_complexity,
+                n_workers=workers,
+            )
         pha = search_phasor(x, data.phasor, data.var, data.amplitude_se_m, names)
-        selected, s2 = select([amp, pha], table.n_runs, n_symbols(len(names)))
-        found.append(Law(data, [amp, pha], selected, s2))
-        log.debug("%s: %s", data.component, None if selected is None else selected.expression)
+        sel = choose([amp, pha], x, data.amplitude_se_m, names, n_symbols(len(names)))
+        k = max_parameters(table.n_runs)
+        if k < 4:
+            sel.flags.append(
+                f"{table.n_runs} runs determine laws of at most {k} constants: laws with more "
+                f"were not tried (one more constant needs {table.n_runs + 1} runs)"
+            )
+        found.append(Law(data, [amp, pha], sel.selected, sel.variance_factor, sel, support(x)))
+        log.debug(
+            "%s: %s", data.component, None if sel.selected is None else sel.selected.expression
+        )
         if progress is not None:
             progress(i + 1, len(comps))
     return Laws(table, found, engine, int(max_complexity), time.perf_counter() - t0)
+
+
+def support(x: np.ndarray) -> np.ndarray:
+    """(V, 2): each variable's smallest and largest value over the runs, the span a
+    law is supported on."""
+    return np.column_stack([x.min(axis=0), x.max(axis=0)])
 
 
 def _names(value: str | Sequence[str] | None, what: str) -> list[str] | None:

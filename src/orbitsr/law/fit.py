@@ -13,6 +13,8 @@ all constants together, which also gives their covariance.
 from __future__ import annotations
 
 import contextlib
+import multiprocessing
+import os
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -21,9 +23,9 @@ import numpy as np
 import sympy as sp
 from scipy.optimize import least_squares
 
-from orbitsr.law.forms import Form, evaluate, to_sympy
+from orbitsr.law.forms import Form, Tree, evaluate, to_sympy
 
-__all__ = ["FittedForm", "fit_form", "predict_form", "scaled_covariance"]
+__all__ = ["FittedForm", "fit_form", "fit_many", "predict_form", "scaled_covariance", "workers"]
 
 # θ in the variables' own units (kN, kN·m, rpm): twelve decades of each sign
 _GRID = np.concatenate([-np.logspace(6, -6, 97), np.logspace(-6, 6, 97)])
@@ -71,14 +73,25 @@ class FittedForm:
         return expr
 
 
-def _design(form: Form, x: np.ndarray, theta: np.ndarray | float) -> np.ndarray:
-    """(G, R, p) design: the intercept column then each term, at every θ given."""
+def _design(
+    form: Form,
+    x: np.ndarray,
+    theta: np.ndarray | float,
+    cache: dict[Tree, np.ndarray] | None = None,
+) -> np.ndarray:
+    """(G, R, p) design: the intercept column then each term, at every θ given
+    (terms looked up in ``cache``, filled as they are evaluated, when given)."""
     g = np.shape(theta)[0] if np.ndim(theta) else 1
     cols = []
     if form.intercept:
         cols.append(np.ones((g, x.shape[0])))
     for h in form.terms:
-        cols.append(np.broadcast_to(evaluate(h, x, theta), (g, x.shape[0])))
+        found = None if cache is None else cache.get(h)
+        if found is None:
+            found = evaluate(h, x, theta)
+            if cache is not None:
+                cache[h] = found
+        cols.append(np.broadcast_to(found, (g, x.shape[0])))
     return np.stack(cols, axis=-1)
 
 
@@ -91,53 +104,140 @@ def _solve(a: np.ndarray, y: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.
     g, _, p = a.shape
     coef = np.zeros((g, p))
     chi2 = np.full(g, np.inf)
-    norms = np.linalg.norm(np.where(np.isfinite(aw), aw, 0.0), axis=1)  # (G, p)
-    keep = np.flatnonzero(np.isfinite(aw).all(axis=(1, 2)) & (norms > 0).all(axis=1))
+    finite = np.isfinite(aw).all(axis=(1, 2))
+    norms = np.sqrt(np.einsum("grp,grp->gp", np.where(finite[:, None, None], aw, 0.0), aw))
+    keep = np.flatnonzero(finite & (norms > 0).all(axis=1))
     if keep.size == 0:
         return coef, chi2
     an = aw[keep] / norms[keep][:, None, :]  # unit columns: the condition number is honest
-    gram = np.einsum("grp,grq->gpq", an, an)
-    good = np.linalg.cond(gram) < _COND_LIMIT
+    gram = np.matmul(an.transpose(0, 2, 1), an)
+    # eigenvalues of the (symmetric) Gram matrix: its condition number without an SVD
+    eig = np.linalg.eigvalsh(gram)
+    good = eig[:, 0] > eig[:, -1] / _COND_LIMIT
     keep, an, gram = keep[good], an[good], gram[good]
     if keep.size == 0:
         return coef, chi2
-    rhs = np.einsum("grp,r->gp", an, yw)
+    rhs = np.matmul(yw[None, None, :], an)[:, 0, :]
     beta = np.linalg.solve(gram, rhs[..., None])[..., 0]
-    resid = yw[None, :] - np.einsum("grp,gp->gr", an, beta)
+    resid = yw[None, :] - np.matmul(an, beta[..., None])[..., 0]
     coef[keep] = beta / norms[keep]
-    chi2[keep] = np.sum(resid**2, axis=1)
+    chi2[keep] = np.einsum("gr,gr->g", resid, resid)
     return coef, chi2
 
 
-def _best_theta(form: Form, x: np.ndarray, y: np.ndarray, w: np.ndarray) -> float | None:
-    grid = _GRID
+def _stack_solve(
+    designs: list[np.ndarray], y: np.ndarray, w: np.ndarray
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Solve many (G_i, R, p_i) designs, batched by p (one LAPACK call per width)."""
+    coefs: list[np.ndarray] = [np.empty(0)] * len(designs)
+    chi2s: list[np.ndarray] = [np.empty(0)] * len(designs)
+    by_p: dict[int, list[int]] = {}
+    for i, d in enumerate(designs):
+        by_p.setdefault(d.shape[-1], []).append(i)
+    for idx in by_p.values():
+        big = np.concatenate([designs[i] for i in idx], axis=0)
+        coef, chi2 = _solve(big, y, w)
+        start = 0
+        for i in idx:
+            g = designs[i].shape[0]
+            coefs[i], chi2s[i] = coef[start : start + g], chi2[start : start + g]
+            start += g
+    return coefs, chi2s
+
+
+def workers(requested: int | None = None) -> int:
+    """Processes a law search uses: ``requested``, else two where two cores are
+    free to this process and it is not itself a worker (a batch's, or this
+    search's), else one."""
+    if requested is not None:
+        return max(1, int(requested))
+    if multiprocessing.parent_process() is not None or "fork" not in (
+        multiprocessing.get_all_start_methods()
+    ):
+        return 1
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return min(2, cores or 1)
+
+
+_PARALLEL_MIN = 600  # forms below which a second process costs more than it saves
+
+
+def fit_many(
+    forms: list[Form] | tuple[Form, ...],
+    x: np.ndarray,
+    y: np.ndarray,
+    w: np.ndarray,
+    n_workers: int | None = None,
+) -> list[FittedForm | None]:
+    """:func:`fit_form` of every form at once: the designs of all forms on the θ grid
+    are solved together (one batched solve per number of columns), then refined
+    around each form's own best θ the same way. Identical to fitting one by one.
+
+    With ``n_workers`` > 1 (default :func:`workers`) the forms are shared out,
+    interleaved, between this process and forked ones."""
+    k = workers(n_workers)
+    if k > 1 and len(forms) >= _PARALLEL_MIN:
+        from concurrent.futures import ProcessPoolExecutor
+
+        chunks = [list(forms[i::k]) for i in range(k)]
+        ctx = multiprocessing.get_context("fork")
+        with ProcessPoolExecutor(max_workers=k - 1, mp_context=ctx) as pool:
+            futures = [pool.submit(_fit_chunk, c, x, y, w) for c in chunks[1:]]
+            parts = [_fit_chunk(chunks[0], x, y, w), *(f.result() for f in futures)]
+        out: list[FittedForm | None] = [None] * len(forms)
+        for i, part in enumerate(parts):
+            out[i::k] = part
+        return out
+    return _fit_chunk(list(forms), x, y, w)
+
+
+def _fit_chunk(
+    forms: list[Form], x: np.ndarray, y: np.ndarray, w: np.ndarray
+) -> list[FittedForm | None]:
+    out: list[FittedForm | None] = [None] * len(forms)
+    inner = [i for i, f in enumerate(forms) if f.n_inner]
+    outer = [i for i, f in enumerate(forms) if not f.n_inner]
+    cache: dict[Tree, np.ndarray] = {}  # a term shared by many forms is evaluated once
     with np.errstate(all="ignore"):
-        _, chi2 = _solve(_design(form, x, grid[:, None]), y, w)
+        if outer:
+            designs = [_design(forms[i], x, 0.0, cache) for i in outer]
+            coefs, chi2s = _stack_solve(designs, y, w)
+            for i, c, k in zip(outer, coefs, chi2s, strict=True):
+                if np.isfinite(k[0]):
+                    out[i] = FittedForm(forms[i], c[0], None, float(k[0]))
+        if not inner:
+            return out
+        grids = [_GRID] * len(inner)
+        cache = {}
+        designs = [_design(forms[i], x, _GRID[:, None], cache) for i in inner]
+        _, chi2s = _stack_solve(designs, y, w)
+        del designs, cache
+        alive = list(range(len(inner)))
         for _ in range(_REFINE):
-            if not np.isfinite(chi2).any():
-                return None
-            i = int(np.argmin(chi2))
-            lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
-            grid = np.linspace(lo, hi, 25)
-            _, chi2 = _solve(_design(form, x, grid[:, None]), y, w)
-    if not np.isfinite(chi2).any():
-        return None
-    return float(grid[int(np.argmin(chi2))])
+            alive = [a for a in alive if np.isfinite(chi2s[a]).any()]
+            for a in alive:
+                g, best = grids[a], int(np.argmin(chi2s[a]))
+                grids[a] = np.linspace(g[max(best - 1, 0)], g[min(best + 1, g.size - 1)], 25)
+            _, new = _stack_solve(
+                [_design(forms[inner[a]], x, grids[a][:, None]) for a in alive], y, w
+            )
+            for a, k in zip(alive, new, strict=True):
+                chi2s[a] = k
+        alive = [a for a in alive if np.isfinite(chi2s[a]).any()]
+        thetas = [float(grids[a][int(np.argmin(chi2s[a]))]) for a in alive]
+        coefs, finals = _stack_solve(
+            [_design(forms[inner[a]], x, t) for a, t in zip(alive, thetas, strict=True)], y, w
+        )
+        for a, t, c, k in zip(alive, thetas, coefs, finals, strict=True):
+            if np.isfinite(k[0]):
+                out[inner[a]] = FittedForm(forms[inner[a]], c[0], t, float(k[0]))
+    return out
 
 
 def fit_form(form: Form, x: np.ndarray, y: np.ndarray, w: np.ndarray) -> FittedForm | None:
     """The best constants of ``form`` for ``y`` at ``x`` with weights ``w``; None if
     the form cannot fit (undefined at the data, or its terms dependent there)."""
-    theta: float | None = None
-    if form.n_inner:
-        theta = _best_theta(form, x, y, w)
-        if theta is None:
-            return None
-    with np.errstate(all="ignore"):
-        coef, chi2 = _solve(_design(form, x, 0.0 if theta is None else theta), y, w)
-    if not np.isfinite(chi2[0]):
-        return None
-    return FittedForm(form, coef[0], theta, float(chi2[0]))
+    return fit_many([form], x, y, w)[0]
 
 
 def predict_form(form: Form, params: np.ndarray, x: np.ndarray) -> np.ndarray:

@@ -14,12 +14,16 @@ import sympy as sp
 from orbitsr.exceptions import LawError
 from orbitsr.io.jsonout import dump_json
 from orbitsr.law.search import Candidate, Front
+from orbitsr.law.select import Selection
 from orbitsr.law.table import ComponentData, LawTable
 
 __all__ = ["LAWS_SCHEMA", "Law", "Laws"]
 
 LAWS_SCHEMA = "orbitsr.laws/1"
-SELECTED_BY = "mdl: chi2/s2 + k ln(n) + 2 complexity ln(symbols), smallest over both fronts"
+SELECTED_BY = (
+    "mdl: chi2/s2 + k ln(n) + 2 complexity ln(symbols), smallest over every scored law "
+    "without a pole within twice the runs' span; s2 the selected law's reduced chi2"
+)
 
 
 @dataclass
@@ -29,11 +33,38 @@ class Law:
     data: ComponentData
     fronts: list[Front]
     selected: Candidate | None
-    variance_factor: float  # s²: the law's χ² scatter beyond the runs' own SEs
+    variance_factor: float  # s²: the selected law's reduced χ² (≥ 1), scatter beyond the SEs
+    selection: Selection | None = None
+    support: np.ndarray | None = None  # (V, 2): each variable's range over the runs
 
     @property
     def component(self) -> str:
         return self.data.component
+
+    @property
+    def flags(self) -> list[str]:
+        """What the user must know about this law: runs that cannot separate it from
+        another, laws dropped for a pole in reach, where it goes negative."""
+        return [] if self.selection is None else list(self.selection.flags)
+
+    @property
+    def identifiable(self) -> bool:
+        """False when the runs cannot separate the selected law from another (see
+        :attr:`flags`), or leave it no degree of freedom."""
+        return True if self.selection is None else self.selection.identifiable
+
+    @property
+    def checked_range(self) -> np.ndarray | None:
+        """(V, 2): the span the law was checked on for poles (twice the runs' span)."""
+        if self.support is None:
+            return None
+        from orbitsr.law.safety import check_box
+
+        return check_box(self.support.T)
+
+    def law_text(self, variables: list[str]) -> str:
+        """The selected law in µm with short variable names, e.g. ``0.0298·√(F² + 23200)``."""
+        return "" if self.selected is None else _law_um(self.selected, variables)
 
     def equations(self, quantity: str | None = None) -> pd.DataFrame:
         """The front(s) as a table like PySR's ``equations_``."""
@@ -64,9 +95,22 @@ class Law:
         k = math.sqrt(self.variance_factor)
         return [{**p, "se": p["se"] * k} for p in self.selected.parameters]
 
-    def to_dict(self, variables: list[str]) -> dict[str, Any]:
+    def to_dict(self, variables: list[str], table: LawTable | None = None) -> dict[str, Any]:
+        from orbitsr.law.names import describe, legend
+
         sel = self.selected
         d = self.data
+        sup = self.support
+        chk = self.checked_range
+        data: list[dict[str, Any]] = [
+            {"amplitude_m": float(a), "se_m": float(s)}
+            for a, s in zip(d.amplitude_m, d.amplitude_se_m, strict=True)
+        ]
+        if table is not None:
+            for i, row in enumerate(data):
+                row["run"] = table.runs[i]
+                row.update({v: float(table.variables[v][i]) for v in variables})
+        sel_ = self.selection
         return {
             "component": d.component,
             "frequency_hz": d.frequency_hz,
@@ -79,13 +123,30 @@ class Law:
             else {"re": str(sel.phasor_expression[0]), "im": str(sel.phasor_expression[1])},
             "variables": variables,
             "parameters": self.parameters(),
+            "law_um": None if sel is None else self.law_text(variables),
+            "form": None if sel is None else describe(sel, variables),
+            "symbols": legend(variables),
             "loo_rmse_m": None if sel is None else _num(sel.loo_rmse_m),
             "variance_factor": self.variance_factor,
             "selected_by": SELECTED_BY,
-            "data": [
-                {"amplitude_m": float(a), "se_m": float(s)}
-                for a, s in zip(d.amplitude_m, d.amplitude_se_m, strict=True)
+            "support": None
+            if sup is None
+            else {v: [float(a), float(b)] for v, (a, b) in zip(variables, sup, strict=True)},
+            "checked_range": None
+            if chk is None
+            else {v: [float(a), float(b)] for v, (a, b) in zip(variables, chk, strict=True)},
+            "identifiable": self.identifiable,
+            "flags": self.flags,
+            "dropped": []
+            if sel_ is None
+            else [
+                {"expression": str(c.expression), "mdl": _num(c.bic), "singular": c.singular}
+                for c in sel_.dropped
             ],
+            "rivals": []
+            if sel_ is None
+            else [{"expression": str(c.expression), "mdl": _num(c.bic)} for c in sel_.rivals],
+            "data": data,
             "pareto": [
                 {
                     "quantity": f.quantity,
@@ -95,6 +156,7 @@ class Law:
                     "bic": _num(m.bic),
                     "n_parameters": m.n_parameters,
                     "expression": str(m.expression),
+                    "law_um": _law_um(m, variables),
                     "loo_rmse_m": _num(m.loo_rmse_m),
                     "selected": m is sel,
                 }
@@ -102,6 +164,15 @@ class Law:
                 for m in f.members
             ],
         }
+
+
+def _law_um(cand: Candidate, variables: list[str]) -> str:
+    """The law in µm: as its form's tree reads for an amplitude law, else sympy's."""
+    from orbitsr.law.names import amplitude_text, law_text
+
+    if cand.fitted is not None:
+        return amplitude_text(cand.fitted, variables)
+    return law_text(cand.expression, variables)
 
 
 def _num(x: float) -> float | None:
@@ -187,7 +258,7 @@ class Laws:
                 {"run": name, **{k: float(t.variables[k][i]) for k in t.variables}}
                 for i, name in enumerate(t.runs)
             ],
-            "laws": [law.to_dict(self.variables) for law in self.laws],
+            "laws": [law.to_dict(self.variables, t) for law in self.laws],
             "engine": self.engine,
             "max_complexity": self.max_complexity,
             "notes": [*t.notes, *self.notes],

@@ -10,11 +10,12 @@ Both representations are searched:
   load-proportional bending add as phasors, so that law is linear where its
   amplitude, ``|A + B·F| = sqrt(|A|² + 2Re(A·B̄)F + |B|²F²)``, is not.
 
-Every front member is scored as PySR scores (−Δln loss / Δcomplexity) and by
-a quasi-BIC, χ²/s² + k·ln n, where s² ≥ 1 is the reduced χ² of the most
-flexible law that leaves degrees of freedom: the run-to-run scatter the SEs
-of one run do not hold (a law is never exact on a rig). The law with the
-shortest description over both fronts is selected.
+Every enumerated law (not only the front) is scored by its description
+length, χ²/s² + k·ln n + 2·complexity·ln(symbols), and the selection
+(:mod:`orbitsr.law.select`) takes the shortest that has no pole within twice
+the runs' span; s² is the reduced χ² of the selected law itself. Each front
+member also carries PySR's score (−Δln loss / Δcomplexity) and its
+leave-one-run-out error.
 """
 
 from __future__ import annotations
@@ -23,16 +24,33 @@ import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import lru_cache, partial
 from typing import Any
 
 import numpy as np
 import sympy as sp
 
-from orbitsr.law.fit import FittedForm, fit_form, polish, predict_form, scaled_covariance
+from orbitsr.law.fit import (
+    FittedForm,
+    fit_form,
+    fit_many,
+    polish,
+    predict_form,
+    scaled_covariance,
+)
 from orbitsr.law.forms import Form, enumerate_forms, n_symbols
+from orbitsr.law.names import packed_letters
 
-__all__ = ["Candidate", "Front", "n_symbols", "search_amplitude", "search_phasor", "select"]
+__all__ = [
+    "Candidate",
+    "Front",
+    "Scored",
+    "max_parameters",
+    "n_symbols",
+    "search_amplitude",
+    "search_phasor",
+    "select",
+]
 
 UNIT = 1e-6  # amplitudes are fitted in µm, reported in m
 
@@ -60,18 +78,58 @@ class Candidate:
     # or the monomials' exponents (phasor laws)
     fitted: FittedForm | None = None
     exponents: tuple[tuple[int, ...], ...] | None = None
+    # set by the selection: why the law may not be selected (a pole or a domain edge
+    # within twice the runs' span), and what it does there that an amplitude cannot
+    singular: str | None = None
+    warning: str | None = None
 
     @property
     def loss(self) -> float:
         return self.chi2
 
+    @property
+    def mdl(self) -> float:
+        """The description length it was selected by (:attr:`bic`, the older name)."""
+        return self.bic
+
+
+@dataclass
+class Scored:
+    """One enumerated law, fitted by variable projection and scored, whether or not
+    it is on a front; :meth:`candidate` polishes it (once) into a :class:`Candidate`."""
+
+    quantity: str
+    complexity: int
+    n_parameters: int
+    chi2: float
+    build: Callable[[], Candidate | None] = field(repr=False)
+    _built: list[Candidate | None] = field(default_factory=list, repr=False)
+
+    def candidate(self) -> Candidate | None:
+        if not self._built:
+            cand = self.build()
+            if cand is not None:
+                self.chi2 = min(self.chi2, cand.chi2)  # polishing only lowers χ²
+            self._built.append(cand)
+        return self._built[0]
+
+    @classmethod
+    def of(cls, cand: Candidate) -> Scored:
+        """An already built candidate (a front member, an Operon law)."""
+        return cls(cand.quantity, cand.complexity, cand.n_parameters, cand.chi2, lambda: cand)
+
 
 @dataclass
 class Front:
-    """The Pareto front of one representation, simplest first."""
+    """The Pareto front of one representation, simplest first, and every law of
+    the representation that was scored (``scored``; the front's members among them)."""
 
     quantity: str
     members: list[Candidate] = field(default_factory=list)
+    scored: list[Scored] = field(default_factory=list)
+
+    def all_scored(self) -> list[Scored]:
+        return self.scored or [Scored.of(m) for m in self.members]
 
 
 @lru_cache(maxsize=8)
@@ -123,13 +181,18 @@ def _candidate_from(
     def predict(xx: np.ndarray, form: Form = form, packed: np.ndarray = packed) -> np.ndarray:
         return predict_form(form, packed, xx) * UNIT
 
+    params = _parameters(pol.packed, cov, unit, labels)
+    for p, letter, u in zip(params, packed_letters(form), unit, strict=True):
+        # the letter of the form as printed (a + b·F²); outer constants in m (the law's
+        # unit, per the unit of their term), the inner one in the variables' units
+        p["letter"], p["unit"] = letter, ("m" if u == UNIT else "")
     cand = Candidate(
         quantity="amplitude_m",
         complexity=form.complexity,
         chi2=pol.chi2,
         n_parameters=form.n_parameters,
         expression=pol.sympy(_symbols(names), unit=UNIT),
-        parameters=_parameters(pol.packed, cov, unit, labels),
+        parameters=params,
         predict=predict,
         fitted=pol,
     )
@@ -143,29 +206,48 @@ def search_amplitude(
     names: list[str],
     max_complexity: int = 9,
     progress: Callable[[int, int], None] | None = None,
+    n_workers: int | None = None,
 ) -> Front:
-    """The amplitude front over every enumerated form."""
+    """Every enumerated form fitted and scored; the front of the lowest χ² per
+    complexity, polished, with leave-one-run-out errors (``n_workers``
+    processes share the fits: :func:`orbitsr.law.fit.workers`)."""
     n = amp_m.size
     y, w = amp_m / UNIT, 1.0 / (se_m / UNIT) ** 2
-    # constants: at most four, and one fewer than the runs (at the minimum of three runs a
-    # line a + b·x is the law to find, leaving one degree of freedom; its LOO is n/a)
-    forms = _forms(x.shape[1], max_complexity, max(min(2, n - 1), min(4, n - 2)))
-    best: dict[int, list[FittedForm]] = {}
-    for i, form in enumerate(forms):
-        fitted = fit_form(form, x, y, w)
-        if fitted is not None:
-            best.setdefault(form.complexity, []).append(fitted)
-        if progress is not None and i % 200 == 0:
-            progress(i, len(forms))
+    forms = _forms(x.shape[1], max_complexity, max_parameters(n))
+    fits = fit_many(forms, x, y, w, n_workers)
+    if progress is not None:
+        progress(len(forms), len(forms))
+    scored = [
+        Scored(
+            "amplitude_m",
+            f.form.complexity,
+            f.form.n_parameters,
+            f.chi2,
+            partial(_candidate_from, f, x, y, w, names),
+        )
+        for f in fits
+        if f is not None
+    ]
+    best: dict[int, list[Scored]] = {}
+    for sc in scored:
+        best.setdefault(sc.complexity, []).append(sc)
     cands = []
-    for fits in best.values():
+    for group in best.values():
         # polish the three best of each complexity: the grid optimum is close, not exact
-        for f in sorted(fits, key=lambda f: f.chi2)[:3]:
-            cands.append(_candidate_from(f, x, y, w, names))
+        for sc in sorted(group, key=lambda s: s.chi2)[:3]:
+            cand = sc.candidate()
+            if cand is not None:
+                cands.append(cand)
     members = _pareto(cands)
     for m in members:
         m.loo_rmse_m = _loo_amplitude(m, x, y, w)
-    return Front("amplitude_m", members)
+    return Front("amplitude_m", members, scored)
+
+
+def max_parameters(n_runs: int) -> int:
+    """Constants an amplitude law may have: at most four, and two fewer than the runs
+    (at three or four runs, two: a line a + b·x leaves a degree of freedom)."""
+    return max(min(2, n_runs - 1), min(4, n_runs - 2))
 
 
 def _loo_amplitude(cand: Candidate, x: np.ndarray, y: np.ndarray, w: np.ndarray) -> float:
@@ -181,7 +263,8 @@ def _loo_amplitude(cand: Candidate, x: np.ndarray, y: np.ndarray, w: np.ndarray)
         if f is None:
             errs.append(math.inf)
             continue
-        f, _ = polish(f, x[keep], y[keep], w[keep])
+        # the projected optimum, unpolished: it is within the grid's resolution of the
+        # polished one, far inside the prediction error being measured
         errs.append(float(predict_form(f.form, f.packed, x[i : i + 1])[0] - y[i]))
     e = np.array(errs)
     return float(np.sqrt(np.mean(e**2)) * UNIT) if np.isfinite(e).all() else math.inf
@@ -220,7 +303,7 @@ def search_phasor(
     amp, wa = np.abs(p), 1.0 / (se_m / UNIT) ** 2
     sym = _symbols(names)
     monos = _monomials(x.shape[1])
-    cands = []
+    scored = []
     for k in range(1, max_terms + 1):
         if 2 * k >= 2 * n - 1:
             break
@@ -234,47 +317,60 @@ def search_phasor(
             if np.linalg.cond(aw / norms) > 1e8:
                 continue
             coef, *_ = np.linalg.lstsq(aw, p * sw, rcond=None)
-            pred = a @ coef
-            chi2 = float(np.sum(wa * (np.abs(pred) - amp) ** 2))
-            # covariance of the complex coefficients (per axis), on scaled columns
-            cov = scaled_covariance(np.asarray(aw.real, float))
+            chi2 = float(np.sum(wa * (np.abs(a @ coef) - amp) ** 2))
             mono = [sp.Mul(*[s**e for s, e in zip(sym, ex, strict=True)]) for ex in exps]
-            re = sum(
-                (sp.Float(c.real * UNIT, 15) * m for c, m in zip(coef, mono, strict=True)),
-                sp.Integer(0),
-            )
-            im = sum(
-                (sp.Float(c.imag * UNIT, 15) * m for c, m in zip(coef, mono, strict=True)),
-                sp.Integer(0),
-            )
-            expr = sp.sqrt(sp.expand(re**2 + im**2))
-            params = []
-            for j, (c, m) in enumerate(zip(coef, mono, strict=True)):
-                se = math.sqrt(max(cov[j, j], 0.0)) * UNIT
-                params.append({"name": f"re[{m}]", "value": c.real * UNIT, "se": se})
-                params.append({"name": f"im[{m}]", "value": c.imag * UNIT, "se": se})
             # PySR-style size of sqrt((Σ re_j m_j)² + (Σ im_j m_j)²) counted on Σ c_j·m_j
             complexity = sum(1 + (1 + _size(m) if m != 1 else 0) for m in mono) + (k - 1)
-
-            def predict(xx: np.ndarray, exps: tuple = exps, coef: np.ndarray = coef) -> np.ndarray:
-                return np.abs(_basis(xx, exps) @ coef) * UNIT
-
-            cand = Candidate(
-                quantity="phasor",
-                complexity=int(complexity),
-                chi2=chi2,
-                n_parameters=2 * k - 1,  # the amplitude does not see a common phase
-                expression=expr,
-                parameters=params,
-                predict=predict,
-                phasor_expression=(re, im),
-                exponents=exps,
-            )
-            cands.append(cand)
-    members = _pareto(cands)
+            build = partial(_phasor_candidate, exps, mono, coef, aw, chi2, int(complexity))
+            scored.append(Scored("phasor", int(complexity), 2 * k - 1, chi2, build))
+    best: dict[int, Scored] = {}
+    for sc in scored:
+        if sc.complexity not in best or sc.chi2 < best[sc.complexity].chi2:
+            best[sc.complexity] = sc
+    members = _pareto([c for sc in best.values() if (c := sc.candidate()) is not None])
     for m in members:
         m.loo_rmse_m = _loo_phasor(m, x, p, wp)
-    return Front("phasor", members)
+    return Front("phasor", members, scored)
+
+
+def _phasor_candidate(
+    exps: tuple[tuple[int, ...], ...],
+    mono: list[sp.Expr],
+    coef: np.ndarray,
+    aw: np.ndarray,
+    chi2: float,
+    complexity: int,
+) -> Candidate:
+    # covariance of the complex coefficients (per axis), on scaled columns
+    cov = scaled_covariance(np.asarray(aw.real, float))
+    re = sum(
+        (sp.Float(c.real * UNIT, 15) * m for c, m in zip(coef, mono, strict=True)),
+        sp.Integer(0),
+    )
+    im = sum(
+        (sp.Float(c.imag * UNIT, 15) * m for c, m in zip(coef, mono, strict=True)),
+        sp.Integer(0),
+    )
+    params = []
+    for j, (c, m) in enumerate(zip(coef, mono, strict=True)):
+        se = math.sqrt(max(cov[j, j], 0.0)) * UNIT
+        params.append({"name": f"re[{m}]", "value": c.real * UNIT, "se": se, "unit": "m"})
+        params.append({"name": f"im[{m}]", "value": c.imag * UNIT, "se": se, "unit": "m"})
+
+    def predict(xx: np.ndarray, exps: tuple = exps, coef: np.ndarray = coef) -> np.ndarray:
+        return np.abs(_basis(xx, exps) @ coef) * UNIT
+
+    return Candidate(
+        quantity="phasor",
+        complexity=complexity,
+        chi2=chi2,
+        n_parameters=2 * len(exps) - 1,  # the amplitude does not see a common phase
+        expression=sp.sqrt(sp.expand(re**2 + im**2)),
+        parameters=params,
+        predict=predict,
+        phasor_expression=(re, im),
+        exponents=exps,
+    )
 
 
 def _size(m: sp.Expr) -> int:

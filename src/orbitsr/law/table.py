@@ -39,7 +39,10 @@ MIN_RUNS = 3
 MIN_WINDOW_SAMPLES = 100
 PRESENT_Z = 5.0  # a component is tabulated where it stands this many SE clear in some run
 PRESENT_M = 5e-8
-VARYING = 1e-3  # relative spread below which a variable is constant across the runs
+VARYING = 1e-9  # relative spread below which a variable is constant (round-off)
+VARY_Z = 5.0  # a variable varies when runs differ by this many SEs of their means …
+BATCHES = 16  # … (SE of a run's mean from this many batch means, robust to colour)
+# … and by more than the variable's own scatter within a run (a run's torque noise)
 FOLLOWS = 0.98  # |correlation| above which a variable adds nothing to one chosen before
 MAX_MAGNITUDE = 1e6  # |variable| in kN, kN·m or rpm beyond which no gearbox runs
 SE_FLOOR_M = 1e-12  # a phasor SE below a picometre is no probe's (a run without noise)
@@ -121,6 +124,54 @@ def _operating(decomposition: Decomposition) -> dict[str, float | None]:
     }
 
 
+def _scatter(run: Run, name: str) -> tuple[float, float]:
+    """(std, SE of the mean) of a variable within ``run``: 0 for an attribute or a
+    constant channel. The SE is from batch means (it holds under coloured noise
+    slower than a sample, not slower than a batch: the std covers that)."""
+    series: np.ndarray | None = None
+    if name == "torque_kNm" and "/loads/torque" in run:
+        series = np.asarray(run["/loads/torque"], float) / 1e3
+    elif name == "speed_rpm" and "/speed/main_shaft" in run:
+        series = np.asarray(run["/speed/main_shaft"], float) * 60 / (2 * math.pi)
+    elif name == "bending_1p_kNm" and "/loads/bending_y" in run and "/loads/bending_z" in run:
+        angle = Kinematics.from_run(run).carrier_angle
+        m = run["/loads/bending_z"] + 1j * run["/loads/bending_y"]
+        if run.bending_frame == "fixed":
+            m = m * np.exp(-1j * angle)
+        series = m * np.exp(1j * angle) / 1e3  # space-fixed: a constant when steady
+    if series is None or series.ndim == 0:
+        return 0.0, 0.0
+    series = series[np.isfinite(series)]
+    if series.size < 2 * BATCHES:
+        return 0.0, 0.0
+    std = float(np.sqrt(np.mean(np.abs(series - series.mean()) ** 2)))
+    means = np.array([b.mean() for b in np.array_split(series, BATCHES)])
+    se = float(np.sqrt(np.mean(np.abs(means - means.mean()) ** 2) * BATCHES / (BATCHES - 1)))
+    return std, se / math.sqrt(BATCHES)
+
+
+def _varies(arr: np.ndarray, scatter: list[tuple[float, float]]) -> tuple[bool, str]:
+    """Whether the runs' values differ by more than their own uncertainty: by
+    :data:`VARY_Z` SEs of the means, and by more than the typical within-run
+    scatter; the reason, when they do not."""
+    spread = float(np.ptp(arr))
+    if spread <= VARYING * max(float(np.max(np.abs(arr))), 1e-12):
+        return False, f"is {arr[0]:.4g} in every run"
+    se = max(s for _, s in scatter) if scatter else 0.0
+    std = float(np.median([d for d, _ in scatter])) if scatter else 0.0
+    if spread <= VARY_Z * math.sqrt(2) * se:
+        return False, (
+            f"spans {spread:.3g} across the runs, within {VARY_Z:g} SEs of their means "
+            f"(SE {se:.3g})"
+        )
+    if spread <= std:
+        return False, (
+            f"spans {spread:.3g} across the runs, less than its scatter within a run "
+            f"(std {std:.3g})"
+        )
+    return True, ""
+
+
 def _check_magnitude(name: str, column: Sequence[float | None], runs: Sequence[str]) -> None:
     """Refuse a value no gearbox runs at (a unit slip, a corrupt attribute): the law
     search evaluates squares and exponentials of the variables in their own units."""
@@ -138,7 +189,9 @@ def _choose_variables(
     wanted: Sequence[str] | None,
     notes: list[str],
     runs: Sequence[str],
+    scatter: dict[str, list[tuple[float, float]]] | None = None,
 ) -> dict[str, np.ndarray]:
+    scatter = scatter or {}
     if wanted is not None:
         if not wanted:
             raise LawError(
@@ -173,6 +226,13 @@ def _choose_variables(
                     "a law cannot depend on it; give runs at different values of it, or "
                     "leave it out of --vars"
                 )
+            ok, why = _varies(arr, scatter.get(name, []))
+            if not ok:
+                raise LawError(
+                    f"variable {name!r} ({VARIABLES[name]}) is {np.median(arr):.4g} in every "
+                    f"run, within its own scatter (it {why}): a law in it would fit noise; "
+                    "give runs at different values of it, or leave it out of --vars"
+                )
             chosen[name] = arr
         return chosen
     chosen = {}
@@ -185,9 +245,9 @@ def _choose_variables(
             continue
         _check_magnitude(name, column, runs)
         arr = np.array(column, float)
-        spread = np.ptp(arr) / max(np.max(np.abs(arr)), 1e-12)
-        if spread <= VARYING:
-            notes.append(f"{name} is {arr[0]:.4g} in every run: not a variable of the laws")
+        ok, why = _varies(arr, scatter.get(name, []))
+        if not ok:
+            notes.append(f"{name} {why}: not a variable of the laws")
             continue
         # a variable that follows one already chosen (the rotor moment follows the
         # non-torque load) adds a dimension to search but nothing a law could tell apart
@@ -208,8 +268,9 @@ def _choose_variables(
     if not chosen:
         also = f"; given in only some runs: {', '.join(partial)}" if partial else ""
         raise LawError(
-            "no operating variable varies across the runs (load, torque, speed and moment "
-            f"are the same in all{also}): laws need runs at different operating points, "
+            "no operating variable varies across the runs beyond its own scatter (load, "
+            f"torque, speed and moment are the same in all{also}: {'; '.join(notes)}): the "
+            "runs share one operating point; laws need runs at different operating points, "
             "each giving the variable"
         )
     return chosen
@@ -336,7 +397,8 @@ def law_table(
     for dec in decs:
         for k, v in _operating(dec).items():
             raw[k].append(v)
-    chosen = _choose_variables(raw, variables, notes, [r.name for r in runs])
+    scatter = {v: [_scatter(r, v) for r in runs] for v in VARIABLES}
+    chosen = _choose_variables(raw, variables, notes, [r.name for r in runs], scatter)
     kin = Kinematics.from_run(first)
     # back to each run's own phase origin: a window starting at carrier angle θ₀
     # holds a shaft-fixed phasor of order q as P·e^{±iqθ₀}

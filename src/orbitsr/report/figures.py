@@ -519,8 +519,9 @@ def compare_bars(labels: list[str], components: list[str], amps: np.ndarray) -> 
 def law_panels(law: Any, x: np.ndarray, names: list[str]) -> str:
     """A component's amplitude (±2 SE) against each variable, and its selected law.
 
-    With one variable the law is drawn 25 % beyond the runs' range with a band
-    of ±2 leave-one-run-out errors (the error to expect at an untested point);
+    With one variable the law is drawn over the span it was checked on for poles
+    (twice the runs', the runs' own span shaded) with a band of ±2
+    leave-one-run-out errors (the error to expect at an untested point);
     with several, the law's value at each run is marked beside the data.
     """
     data = law.data
@@ -532,8 +533,11 @@ def law_panels(law: Any, x: np.ndarray, names: list[str]) -> str:
         ax.errorbar(x[:, j], amp, yerr=2 * se, fmt="o", ms=4, color="#444", label="runs ±2 SE")
         if sel is not None and len(names) == 1:
             lo, hi = x[:, 0].min(), x[:, 0].max()
-            pad = 0.25 * (hi - lo)
-            grid = np.linspace(lo - pad, hi + pad, 200)[:, None]
+            box = getattr(law, "checked_range", None)
+            # drawn over the span it was checked on (twice the runs'), the runs' span shaded
+            a, b = (lo - 0.25 * (hi - lo), hi + 0.25 * (hi - lo)) if box is None else box[0]
+            grid = np.linspace(a, b, 400)[:, None]
+            ax.axvspan(lo, hi, color="#f2f2f2", lw=0, zorder=0)
             with np.errstate(all="ignore"):
                 curve = np.asarray(sel.predict(grid), float) * UM
             band = 2 * (sel.loo_rmse_m if math.isfinite(sel.loo_rmse_m) else 0.0) * UM

@@ -166,6 +166,8 @@ def _summary(inp: ReportInputs) -> dict[str, Any] | None:
 
 @section("kinematics", "Kinematics")
 def _kinematics(inp: ReportInputs) -> dict[str, Any] | None:
+    if inp.laws is not None and inp.discovery is None:
+        return None  # a laws report leads with the laws; each law gives its frequency
     table = inp.kin.table().reset_index()
     return {
         "rows": table.to_dict("records"),
@@ -362,26 +364,44 @@ def _laws(inp: ReportInputs) -> dict[str, Any] | None:
         return None
     import sympy as sp
 
+    from orbitsr.law.names import SYMBOLS, legend, range_text
     from orbitsr.report.mathml import mathml
 
     result = inp.laws
     doc = result.to_dict()
-    for d in doc["laws"]:  # the page shows 4 digits; the JSON keeps them all
-        for m in d["pareto"]:
-            m["expression"] = str(sp.N(sp.sympify(m["expression"]), 4))
-    x = result.table.matrix()
     names = result.variables
+    # MathML reads an underscore as a subscript ("non" sub "torque…"): each variable is
+    # written as its symbol (F, T, n, M), named in the legend beside the laws
+    short = {sp.Symbol(v, real=True): sp.Symbol(SYMBOLS.get(v, v), real=True) for v in names}
+    x = result.table.matrix()
+    order = sorted(range(len(doc["runs"])), key=lambda i: tuple(doc["runs"][i][v] for v in names))
     laws = []
     for law, d in zip(result.laws, doc["laws"], strict=True):
         sel = law.selected
+        amp = "A_" + d["component"].split("_")[-1]
         laws.append(
             {
                 "doc": d,
                 "figure": figures.law_panels(law, x, names),
-                "equation": "" if sel is None else mathml("A", sel.expression, scale=1e6),
+                "equation": ""
+                if sel is None
+                else mathml(amp, sel.expression.xreplace(short), scale=1e6),
+                "support": ""
+                if d["support"] is None
+                else "; ".join(range_text(v, *d["support"][v]) for v in names),
+                "checked": ""
+                if d["checked_range"] is None
+                else "; ".join(range_text(v, *d["checked_range"][v]) for v in names),
+                "rows": [d["data"][i] for i in order],
             }
         )
-    return {"doc": doc, "laws": laws, "names": names}
+    return {
+        "doc": doc,
+        "laws": laws,
+        "names": names,
+        "legend": legend(names),
+        "runs": [doc["runs"][i] for i in order],
+    }
 
 
 @section("provenance", "Provenance")
