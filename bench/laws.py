@@ -8,6 +8,9 @@ would), then for each of four components (one following a law, three
 constant, as ``tests/independent/lawgen.py`` writes them) the amplitude and
 phasor searches and the selection, with its span checks and identifiability.
 
+The forms come from the on-disk cache (:func:`orbitsr.law.forms.cached_forms`,
+filled before timing; its cold enumeration is printed once per case).
+
 Machines here are shared, so absolute seconds mean little: each case is also
 timed in one process, and against the fits alone done as before issue 26
 (every form fitted on its own, one process; no polish, LOO or selection, so
@@ -24,7 +27,7 @@ import time
 import numpy as np
 
 from orbitsr.law.fit import fit_form
-from orbitsr.law.forms import n_symbols
+from orbitsr.law.forms import cached_forms, enumerate_forms, n_symbols
 from orbitsr.law.search import _forms, max_parameters, search_amplitude, search_phasor
 from orbitsr.law.select import choose
 
@@ -57,7 +60,7 @@ def tables(n_runs: int, n_vars: int, seed: int = 0) -> tuple[np.ndarray, list[tu
 def search(n_runs: int, n_vars: int, k: int | None) -> float:
     x, comps = tables(n_runs, n_vars)
     names = NAMES[:n_vars]
-    _forms.cache_clear()  # every repeat enumerates again, as a fresh process would
+    _forms.cache_clear()  # every repeat reads the forms again, as a fresh process would
     t0 = time.perf_counter()
     for p, var, se in comps:
         amp = search_amplitude(x, np.abs(p), se, names, 9, n_workers=k)
@@ -69,9 +72,8 @@ def search(n_runs: int, n_vars: int, k: int | None) -> float:
 def before(n_runs: int, n_vars: int) -> float:
     """A lower bound of the pre-issue-26 cost: each form fitted on its own."""
     x, comps = tables(n_runs, n_vars)
-    _forms.cache_clear()
     t0 = time.perf_counter()
-    forms = _forms(n_vars, 9, max_parameters(n_runs))
+    forms = enumerate_forms(n_vars, 9, max_parameters(n_runs))  # as before: every process
     for p, _var, se in comps:
         y, w = np.abs(p) / UM, 1 / (se / UM) ** 2
         for form in forms:
@@ -89,6 +91,11 @@ def main() -> None:
         f"{'before s':>9s} {'× before':>9s} {'target':>7s}"
     )
     for n_runs, n_vars, target in CASES:
+        t0 = time.perf_counter()
+        enumerate_forms(n_vars, 9, max_parameters(n_runs))
+        cold = time.perf_counter() - t0
+        cached_forms(n_vars, 9, max_parameters(n_runs))  # fills the cache if empty
+        print(f"{n_runs}×{n_vars}: enumeration without the cache {cold:.2f} s")
         now = [search(n_runs, n_vars, args.workers) for _ in range(args.repeats)]
         one = [search(n_runs, n_vars, 1) for _ in range(args.repeats)]
         old = [before(n_runs, n_vars) for _ in range(args.repeats)]

@@ -309,3 +309,108 @@ def test_windows_of_one_run_give_the_law_of_its_varying_torque() -> None:
 def test_a_window_shorter_than_a_discovery_needs_is_refused(cases: dict[str, list[Path]]) -> None:
     with pytest.raises(LawError, match=r"holds 1e-07 samples .* at least 100: give --window 1 "):
         orbitsr.laws([cases["constant"][0]], window_s=1e-9)
+
+
+# --- the second independent generator (tests/independent/lawgen2.py, written blind) ---
+
+LAWGEN2_RUNS, LAWGEN2_SECONDS = 8, 60.0
+# every run's amplitude SE is ~0.02-0.05 µm (0.3-0.8 µm AR(2) noise, 60 s); a law is held
+# to its truth at the runs within 0.15 µm + 3 % (the law's own error, a few SEs, plus the
+# 2 % a form outside the search space, a·T^0.7, may miss by over a 6:1 torque span)
+LAWGEN2_TOL_UM, LAWGEN2_TOL_REL = 0.15, 0.03
+LG2_SYMBOLS = {"F": "non_torque_load_kN", "T": "torque_kNm", "n": "speed_rpm"}
+
+
+def _lawgen2():  # type: ignore[no-untyped-def]
+    return pytest.importorskip("lawgen2", reason="tests/independent/lawgen2.py not merged")
+
+
+@pytest.fixture(scope="module")
+def lawgen2_laws(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple]:
+    gen = _lawgen2()
+    out = {}
+    for case, law in gen.LAWS.items():
+        folder = tmp_path_factory.mktemp(f"lg2_{case}")
+        files = gen.make_runs(case, folder, LAWGEN2_RUNS, LAWGEN2_SECONDS, seed=0)
+        truth = json.loads((folder / "truth.json").read_text())
+        result = orbitsr.laws(files, components=[law.component])
+        out[case] = (law, truth, result, result.law(law.component))
+    return out
+
+
+def _truth_amplitudes(truth: dict, component: str, whirl: str) -> np.ndarray:
+    return np.array([math.hypot(*r["phasors_um"][component][whirl]) for r in truth["runs"]])
+
+
+def _at_runs(result: orbitsr.law.Laws, component: str, truth: dict) -> np.ndarray:
+    """The selected law (µm) at each run's operating point as the generator wrote it."""
+    names = result.variables
+    inv = {v: k for k, v in LG2_SYMBOLS.items()}
+    x = np.array([[r["operating_point"][inv[v]] for v in names] for r in truth["runs"]])
+    return np.asarray(result.law(component).selected.predict(x), float) * 1e6
+
+
+@pytest.mark.slow
+def test_lawgen2_laws_reproduce_the_truth_at_every_run(lawgen2_laws: dict) -> None:
+    """Whichever whirl orbitsr tabulates (the larger on average), its selected law gives
+    the true amplitude of that whirl at every run."""
+    for case, (law, truth, result, found) in lawgen2_laws.items():
+        want = _truth_amplitudes(truth, law.component, found.data.whirl)
+        got = _at_runs(result, law.component, truth)
+        tol = LAWGEN2_TOL_UM + LAWGEN2_TOL_REL * want
+        text = found.law_text(result.variables)
+        assert np.all(np.abs(got - want) <= tol), (case, text, got, want)
+        sup = found.support  # the span is the runs' and every check passed on twice it
+        assert sup is not None and found.selected.singular is None, case
+
+
+@pytest.mark.slow
+def test_lawgen2_forward_laws_have_the_true_form_and_constants(lawgen2_laws: dict) -> None:
+    """Cases whose law is in the tabulated whirl: the form and its constants."""
+    checked = 0
+    for case, (law, _truth, _result, found) in lawgen2_laws.items():
+        if found.data.whirl != law.whirl:
+            continue
+        expr = sp.expand(found.selected.expression * 1e6)
+        sym = {k: sp.Symbol(v, real=True) for k, v in LG2_SYMBOLS.items()}
+        used = {s.name for s in expr.free_symbols}
+        p = law.params
+        if case == "constant":
+            assert used == set() and float(expr) == pytest.approx(p["a"], abs=0.1)
+        elif case == "linear_F":
+            poly = sp.Poly(expr, sym["F"])
+            assert used == {LG2_SYMBOLS["F"]} and poly.degree() == 1, expr
+            b, a = (float(c) for c in poly.all_coeffs())
+            assert a == pytest.approx(p["a"], abs=0.1) and b == pytest.approx(p["b"], rel=0.03)
+        elif case == "saturating_T":
+            _, den = sp.fraction(sp.together(expr))
+            assert used == {LG2_SYMBOLS["T"]}, expr
+            pole = float(sp.solve(den, sym["T"])[0])
+            assert pole == pytest.approx(-p["b"], rel=0.15), expr
+            assert float(sp.limit(expr, sym["T"], sp.oo)) == pytest.approx(p["a"], rel=0.05)
+        elif case == "speed_sq":
+            assert used == {LG2_SYMBOLS["n"]}, expr
+            f = sp.lambdify(sym["n"], expr)
+            assert f(20.0) / 400 == pytest.approx(p["a"], rel=0.03), expr
+        elif case == "power_T":
+            # T^0.7 is not in the search space (no general power): only its values count
+            assert used == {LG2_SYMBOLS["T"]}, expr
+        else:
+            continue
+        checked += 1
+    assert checked >= 3
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    reason="the table seeks one law per line, for its larger whirl on average; lawgen2's "
+    "backward-whirl laws (abs_F, two_var, sign_change, inverse_n) sit under a larger "
+    "constant forward whirl of the same line and are not searched (docs/laws.md, Limits)",
+)
+def test_lawgen2_backward_whirl_laws_are_searched(lawgen2_laws: dict) -> None:
+    backward = [c for c, (law, *_rest) in lawgen2_laws.items() if law.whirl == "backward"]
+    assert backward
+    for case in backward:
+        law, _truth, _result, found = lawgen2_laws[case]
+        assert found.data.whirl == law.whirl, case

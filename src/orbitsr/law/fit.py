@@ -6,8 +6,9 @@ weighted least-squares problem, so θ is found by variable projection: the
 weighted residual of the best outer constants is scanned on a grid of θ
 (both signs, twelve decades, every grid value in one vectorised evaluation) and
 refined twice around the best, which is global in θ where Levenberg-Marquardt
-from a few starts is not. The winner is polished by Levenberg-Marquardt on
-all constants together, which also gives their covariance.
+from a few starts is not. The winner is polished by a bounded one-dimensional
+minimisation of the projected χ²(θ), and its covariance taken from the
+Jacobian in all constants.
 """
 
 from __future__ import annotations
@@ -15,13 +16,12 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import sympy as sp
-from scipy.optimize import least_squares
+from scipy.optimize import minimize_scalar
 
 from orbitsr.law.forms import Form, Tree, evaluate, to_sympy
 
@@ -159,7 +159,8 @@ def workers(requested: int | None = None) -> int:
     return min(2, cores or 1)
 
 
-_PARALLEL_MIN = 600  # forms below which a second process costs more than it saves
+_PARALLEL_MIN = 2000  # forms below which a second process costs more than it saves (761
+# forms of one variable: 2.9 s in two processes against 1.6 s in one, bench/laws.py)
 
 
 def fit_many(
@@ -252,9 +253,15 @@ def predict_form(form: Form, params: np.ndarray, x: np.ndarray) -> np.ndarray:
 def polish(
     fitted: FittedForm, x: np.ndarray, y: np.ndarray, w: np.ndarray
 ) -> tuple[FittedForm, np.ndarray]:
-    """Levenberg-Marquardt on all constants from the projected optimum; returns the
-    polished fit and the covariance of the packed constants (unscaled: multiply
-    by the variance factor)."""
+    """The exact optimum near the projected one, and the covariance of the packed
+    constants (unscaled: multiply by the variance factor).
+
+    With the outer constants solved exactly for every θ, the least-squares
+    optimum over all constants is the minimum of the projected χ²(θ), a
+    one-dimensional problem: it is minimised (bounded, Brent) within 2 % of the
+    grid's θ, which the grid's final spacing (0.25 %) brackets. This is the
+    optimum Levenberg-Marquardt on all constants reaches, at a tenth of its cost.
+    """
     p0 = fitted.packed
     sw = np.sqrt(w)
 
@@ -264,11 +271,24 @@ def polish(
 
     best = p0
     if fitted.theta is not None and x.shape[0] > p0.size:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            sol = least_squares(resid, p0, method="lm", x_scale="jac", max_nfev=200 * p0.size)
-        if np.isfinite(sol.x).all() and np.sum(resid(sol.x) ** 2) <= np.sum(resid(p0) ** 2):
-            best = sol.x
+        t0 = fitted.theta
+        half = 0.02 * abs(t0) + 1e-9
+
+        def profile(t: float) -> float:
+            with np.errstate(all="ignore"):
+                value = float(_solve(_design(fitted.form, x, t), y, w)[1][0])
+            return value if np.isfinite(value) else 1e300
+
+        sol = minimize_scalar(
+            profile,
+            bounds=(t0 - half, t0 + half),
+            method="bounded",
+            options={"xatol": 1e-9 * max(abs(t0), 1e-6)},
+        )
+        if np.isfinite(sol.x) and sol.fun < fitted.chi2:
+            with np.errstate(all="ignore"):
+                coef, _ = _solve(_design(fitted.form, x, float(sol.x)), y, w)
+            best = np.concatenate([coef[0], [float(sol.x)]])
     with np.errstate(all="ignore"):  # a step into where the form is undefined reads 1e150
         cov = scaled_covariance(jacobian(resid, best))
     theta = float(best[-1]) if fitted.theta is not None else None

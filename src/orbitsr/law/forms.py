@@ -31,14 +31,19 @@ canonical form removes what the rules miss (:func:`skeleton`).
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import json
+import os
 from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import cached_property
+from pathlib import Path
 
 import numpy as np
 import sympy as sp
 
-__all__ = ["C", "Form", "Tree", "enumerate_forms", "n_symbols"]
+__all__ = ["C", "Form", "Tree", "cached_forms", "enumerate_forms", "n_symbols"]
 
 # A tree is a tuple: ("c",) a free constant, ("x", i) variable i,
 # ("u", op, child), ("b", op, left, right).  ("u", "inv", h) = 1/h appears only
@@ -248,6 +253,51 @@ def enumerate_forms(n_variables: int, max_complexity: int, max_parameters: int) 
                 seen.add(key)
                 forms.append(form)
     return forms
+
+
+def cached_forms(n_variables: int, max_complexity: int, max_parameters: int) -> list[Form]:
+    """:func:`enumerate_forms`, kept on disk between processes.
+
+    Enumerating 8 653 forms of three variables takes seconds, every call of a
+    new process; the result depends only on the arguments and this module, so
+    it is stored (as JSON trees, keyed by a hash of this file) under
+    ``$ORBITSR_CACHE`` or ``~/.cache/orbitsr`` (``ORBITSR_CACHE=off``: never).
+    A cache that cannot be read or written is ignored.
+    """
+    path = _cache_path(n_variables, max_complexity, max_parameters)
+    if path is not None:
+        with contextlib.suppress(OSError, ValueError, TypeError, KeyError):
+            trees = json.loads(path.read_text())
+            forms = [f for t in trees if (f := _as_form(_tuple(t))) is not None]
+            if len(forms) == len(trees):
+                return forms
+    forms = enumerate_forms(n_variables, max_complexity, max_parameters)
+    if path is not None:
+        with contextlib.suppress(OSError):
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_text(json.dumps([f.tree for f in forms]))
+            os.replace(tmp, path)
+    return forms
+
+
+def _tuple(t: object) -> Tree:
+    if isinstance(t, list):
+        return tuple(_tuple(v) for v in t)
+    if isinstance(t, (str, int)):
+        return t  # type: ignore[return-value]
+    raise TypeError(f"not a tree node: {t!r}")
+
+
+def _cache_path(n_variables: int, max_complexity: int, max_parameters: int) -> Path | None:
+    base = os.environ.get("ORBITSR_CACHE")
+    if base == "off":
+        return None
+    if not base:
+        xdg = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        base = os.path.join(xdg, "orbitsr")
+    digest = hashlib.blake2b(Path(__file__).read_bytes(), digest_size=8).hexdigest()
+    return Path(base) / f"forms-{digest}-{n_variables}-{max_complexity}-{max_parameters}.json"
 
 
 def _probe_points(n_variables: int) -> np.ndarray:

@@ -38,7 +38,7 @@ from orbitsr.law.fit import (
     predict_form,
     scaled_covariance,
 )
-from orbitsr.law.forms import Form, enumerate_forms, n_symbols
+from orbitsr.law.forms import Form, cached_forms, n_symbols
 from orbitsr.law.names import packed_letters
 
 __all__ = [
@@ -134,7 +134,7 @@ class Front:
 
 @lru_cache(maxsize=8)
 def _forms(n_variables: int, max_complexity: int, max_parameters: int) -> tuple[Form, ...]:
-    return tuple(enumerate_forms(n_variables, max_complexity, max_parameters))
+    return tuple(cached_forms(n_variables, max_complexity, max_parameters))
 
 
 def _symbols(names: list[str]) -> list[sp.Symbol]:

@@ -178,6 +178,8 @@ def _kinematics(inp: ReportInputs) -> dict[str, Any] | None:
 
 @section("spectra", "Spectra")
 def _spectra(inp: ReportInputs) -> dict[str, Any] | None:
+    if inp.laws is not None and inp.discovery is None:
+        return None  # a laws report leads with the laws, not the first run's spectrum
     s = inp.spectra
     scale = 1.0 if not s.order_tracked else abs(inp.kin.carrier_hz)
     peaks = s.peaks[s.peaks.channel == "whirl"].sort_values("frequency_hz")
