@@ -1,6 +1,6 @@
 """Law search cost: a table of four components, as ``orbitsr laws`` searches it.
 
-Usage: ``python bench/laws.py [--repeats N] [--workers K]``. For each case
+Usage: ``python bench/laws.py [--repeats N] [--workers K] [--baseline-repeats M]``. For each case
 (7 runs × 1 variable, 12 × 2, 12 × 3; complexity ≤ 9) it times what
 :func:`orbitsr.laws` does after the decomposition (the gap diagnosis's,
 benchmarked there): the enumeration (afresh each repeat, as a new process
@@ -85,6 +85,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--workers", type=int, default=None)
+    parser.add_argument(
+        "--baseline-repeats", type=int, default=1, help="repeats of the one-by-one fits"
+    )
     args = parser.parse_args()
     print(
         f"{'runs×vars':>10s} {'median s':>9s} {'range s':>13s} {'1 process s':>12s} "
@@ -98,7 +101,7 @@ def main() -> None:
         print(f"{n_runs}×{n_vars}: enumeration without the cache {cold:.2f} s")
         now = [search(n_runs, n_vars, args.workers) for _ in range(args.repeats)]
         one = [search(n_runs, n_vars, 1) for _ in range(args.repeats)]
-        old = [before(n_runs, n_vars) for _ in range(args.repeats)]
+        old = [before(n_runs, n_vars) for _ in range(args.baseline_repeats)]
         m, m1, mo = statistics.median(now), statistics.median(one), statistics.median(old)
         print(
             f"{n_runs:>5d}×{n_vars:<4d} {m:9.2f} {min(now):6.2f}–{max(now):<6.2f} {m1:12.2f} "

@@ -224,6 +224,12 @@ def test_cli_writes_the_laws_and_refuses_bad_input(
     assert sp.Poly(sp.sympify(law["expression"]), sp.Symbol("non_torque_load_kN")).degree() == 1
     assert all(math.isfinite(m["loss"]) for m in law["pareto"])
     assert "main_shaft_2p" in res.output and "leave-one-run-out" in res.output
+    # the terminal law in µm against kN, with its constants' SEs and its span
+    assert "A_2p = " in res.output and "·F µm" in res.output
+    assert " ± " in res.output and "supported on F from " in res.output
+    # SEs in the JSON are in the unit of their values (m for the outer constants)
+    for p in law["parameters"]:
+        assert p["unit"] != "m" or abs(p["se"]) < 1e-5, p
 
     # the report: one laws.html with each law as MathML, linked from the folder's index
     rep = tmp_path / "rep"
@@ -233,6 +239,10 @@ def test_cli_writes_the_laws_and_refuses_bad_input(
     assert res.exit_code == 0, res.output
     html = (rep / "laws.html").read_text()
     assert '<section id="laws">' in html and "<math" in html and "main_shaft_2p" in html
+    # it leads with the laws (no first run's spectra or kinematics before them), and the
+    # MathML names the load F (not "non" with the subscript "torque_load_kN")
+    assert html.index("<section") == html.index('<section id="laws">')
+    assert "<mi>F</mi>" in html and "<mi>non</mi>" not in html
     assert 'href="laws.html"' in (rep / "index.html").read_text()
 
     res = CliRunner().invoke(main, ["laws", *runs[:2]])

@@ -25,7 +25,15 @@ from scipy.optimize import minimize_scalar
 
 from orbitsr.law.forms import Form, Tree, evaluate, to_sympy
 
-__all__ = ["FittedForm", "fit_form", "fit_many", "predict_form", "scaled_covariance", "workers"]
+__all__ = [
+    "FittedForm",
+    "fit_form",
+    "fit_left_out",
+    "fit_many",
+    "predict_form",
+    "scaled_covariance",
+    "workers",
+]
 
 # θ in the variables' own units (kN, kN·m, rpm): twelve decades of each sign
 _GRID = np.concatenate([-np.logspace(6, -6, 97), np.logspace(-6, 6, 97)])
@@ -97,11 +105,12 @@ def _design(
 
 def _solve(a: np.ndarray, y: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Batched weighted least squares: (G, p) coefficients and (G,) χ² (inf where
-    a column is not finite or the columns are nearly dependent)."""
-    sw = np.sqrt(w)
-    aw = a * sw[None, :, None]
-    yw = y * sw
-    g, _, p = a.shape
+    a column is not finite or the columns are nearly dependent). ``w`` is (R,), or
+    (G, R): each problem its own weights (a weight of 0 leaves a run out)."""
+    g, r, p = a.shape
+    sw = np.broadcast_to(np.sqrt(w), (g, r))
+    aw = a * sw[:, :, None]
+    yw = y[None, :] * sw
     coef = np.zeros((g, p))
     chi2 = np.full(g, np.inf)
     finite = np.isfinite(aw).all(axis=(1, 2))
@@ -117,9 +126,10 @@ def _solve(a: np.ndarray, y: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.
     keep, an, gram = keep[good], an[good], gram[good]
     if keep.size == 0:
         return coef, chi2
-    rhs = np.matmul(yw[None, None, :], an)[:, 0, :]
+    yk = yw[keep]
+    rhs = np.matmul(yk[:, None, :], an)[:, 0, :]
     beta = np.linalg.solve(gram, rhs[..., None])[..., 0]
-    resid = yw[None, :] - np.matmul(an, beta[..., None])[..., 0]
+    resid = yk - np.matmul(an, beta[..., None])[..., 0]
     coef[keep] = beta / norms[keep]
     chi2[keep] = np.einsum("gr,gr->g", resid, resid)
     return coef, chi2
@@ -147,8 +157,8 @@ def _stack_solve(
 
 def workers(requested: int | None = None) -> int:
     """Processes a law search uses: ``requested``, else two where two cores are
-    free to this process and it is not itself a worker (a batch's, or this
-    search's), else one."""
+    this process's, one of them idle (load average ≤ cores − 1), and it is not
+    itself a worker (a batch's, or this search's); else one."""
     if requested is not None:
         return max(1, int(requested))
     if multiprocessing.parent_process() is not None or "fork" not in (
@@ -156,7 +166,10 @@ def workers(requested: int | None = None) -> int:
     ):
         return 1
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return min(2, cores or 1)
+    # a second process only pays where a core is idle: on a shared machine (load 9 on
+    # 2 cores) two processes took 40 s where one took 24 s (bench/laws.py, 12 × 2)
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0
+    return 2 if (cores or 1) >= 2 and load <= (cores or 1) - 1 else 1
 
 
 _PARALLEL_MIN = 2000  # forms below which a second process costs more than it saves (761
@@ -232,6 +245,49 @@ def _fit_chunk(
         for a, t, c, k in zip(alive, thetas, coefs, finals, strict=True):
             if np.isfinite(k[0]):
                 out[inner[a]] = FittedForm(forms[inner[a]], c[0], t, float(k[0]))
+    return out
+
+
+def fit_left_out(
+    form: Form, x: np.ndarray, y: np.ndarray, w: np.ndarray
+) -> list[FittedForm | None]:
+    """:func:`fit_form` without each run in turn (its weight 0), the n problems
+    solved together on the same θ grid and refinements. As leaving the run out,
+    except that θ is sought where the law is defined at the left-out run too (a
+    law undefined there predicts nothing; dropping the run would find it and
+    report an infinite error)."""
+    n = y.size
+    weights = np.where(np.eye(n, dtype=bool), 0.0, w[None, :])  # (n, R)
+    out: list[FittedForm | None] = [None] * n
+    with np.errstate(all="ignore"):
+        if not form.n_inner:
+            coef, chi2 = _solve(np.repeat(_design(form, x, 0.0), n, axis=0), y, weights)
+            return [
+                FittedForm(form, coef[i], None, float(chi2[i])) if np.isfinite(chi2[i]) else None
+                for i in range(n)
+            ]
+        g = _GRID.size
+        base = _design(form, x, _GRID[:, None])  # (G, R, p), shared by the n problems
+        _, chi2 = _solve(np.tile(base, (n, 1, 1)), y, np.repeat(weights, g, axis=0))
+        grids = [_GRID] * n
+        chi2s = [chi2[i * g : (i + 1) * g] for i in range(n)]
+        alive = [i for i in range(n) if np.isfinite(chi2s[i]).any()]
+        for _ in range(_REFINE):
+            for i in alive:
+                gr, best = grids[i], int(np.argmin(chi2s[i]))
+                grids[i] = np.linspace(gr[max(best - 1, 0)], gr[min(best + 1, gr.size - 1)], 25)
+            if not alive:
+                return out
+            a = np.concatenate([_design(form, x, grids[i][:, None]) for i in alive])
+            _, chi2 = _solve(a, y, np.repeat(weights[alive], 25, axis=0))
+            for k, i in enumerate(alive):
+                chi2s[i] = chi2[k * 25 : (k + 1) * 25]
+            alive = [i for i in alive if np.isfinite(chi2s[i]).any()]
+        for i in alive:
+            t = float(grids[i][int(np.argmin(chi2s[i]))])
+            coef, chi2 = _solve(_design(form, x, t), y, weights[i])
+            if np.isfinite(chi2[0]):
+                out[i] = FittedForm(form, coef[0], t, float(chi2[0]))
     return out
 
 

@@ -32,7 +32,7 @@ import sympy as sp
 
 from orbitsr.law.fit import (
     FittedForm,
-    fit_form,
+    fit_left_out,
     fit_many,
     polish,
     predict_form,
@@ -254,12 +254,10 @@ def _loo_amplitude(cand: Candidate, x: np.ndarray, y: np.ndarray, w: np.ndarray)
     fitted = cand.fitted
     if fitted is None:
         return math.nan
+    if y.size - 1 < fitted.form.n_parameters:
+        return math.nan  # the other runs do not determine the constants
     errs = []
-    for i in range(y.size):
-        keep = np.arange(y.size) != i
-        if keep.sum() < fitted.form.n_parameters:
-            return math.nan  # the other runs do not determine the constants
-        f = fit_form(fitted.form, x[keep], y[keep], w[keep])
+    for i, f in enumerate(fit_left_out(fitted.form, x, y, w)):
         if f is None:
             errs.append(math.inf)
             continue
@@ -397,20 +395,9 @@ def _loo_phasor(cand: Candidate, x: np.ndarray, p: np.ndarray, wp: np.ndarray) -
 
 
 def select(fronts: list[Front], n: int, n_symbols: int) -> tuple[Candidate | None, float]:
-    """The law of smallest description length over the fronts, and the variance factor s².
+    """The front members' law of smallest description length, and s² (that law's
+    reduced χ²): :func:`orbitsr.law.select.select`, kept here for older callers.
+    :func:`orbitsr.law.select.choose` scores every law and checks the span."""
+    from orbitsr.law.select import select as _select
 
-    In units of −2 ln L: χ²/s² for the data, k·ln n for the constants and
-    2·complexity·ln(symbols) for the form itself, the code length of a tree of
-    that many nodes drawn from that many symbols (as Exhaustive Symbolic
-    Regression's MDL counts it). Without the last term, searching hundreds of
-    forms finds one that beats a constant by chance.
-    """
-    members = [m for f in fronts for m in f.members]
-    if not members:
-        return None, 1.0
-    dof_ok = [m for m in members if n - m.n_parameters >= 1]
-    ref = min(dof_ok, key=lambda m: m.chi2 / (n - m.n_parameters)) if dof_ok else None
-    s2 = max(1.0, ref.chi2 / (n - ref.n_parameters)) if ref is not None else 1.0
-    for m in members:
-        m.bic = m.chi2 / s2 + m.n_parameters * math.log(n) + 2 * m.complexity * math.log(n_symbols)
-    return min(members, key=lambda m: (m.bic, m.complexity)), s2
+    return _select(fronts, n, n_symbols)
