@@ -115,6 +115,15 @@ def test_three_runs_that_cannot_separate_two_laws_are_flagged() -> None:
     assert at is not None and 200 < abs(float(at.group(1))) <= 300, flag
     gap = re.search(r"differ by (\d+)%", flag)
     assert gap is not None and int(gap.group(1)) >= 10, flag
+    # a 2-constant law of 3 runs has a leave-one-run-out error (it was "n/a"): leaving
+    # out ±200 kN, the other two runs fix a + b·F², which predicts the left-out run
+    # exactly (by symmetry); leaving out 0 kN, the runs at ±200 kN cannot fix a and b
+    # apart, so the error is infinite, as it should read
+    from orbitsr.law.search import leave_one_out
+
+    assert sel.selected.fitted is not None
+    loo = leave_one_out(sel.selected, f[:, None], amp.astype(complex), se**2, se)
+    assert loo == math.inf
 
 
 def _steady_run(i: int, torque_knm: float, rng: np.random.Generator) -> orbitsr.Run:

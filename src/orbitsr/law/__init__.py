@@ -11,6 +11,7 @@ leave-one-run-out prediction error.
 from __future__ import annotations
 
 import logging
+import math
 import numbers
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -21,7 +22,13 @@ import numpy as np
 from orbitsr.exceptions import LawError
 from orbitsr.law.result import LAWS_SCHEMA, Law, Laws
 from orbitsr.law.safety import check_box
-from orbitsr.law.search import max_parameters, n_symbols, search_amplitude, search_phasor
+from orbitsr.law.search import (
+    leave_one_out,
+    max_parameters,
+    n_symbols,
+    search_amplitude,
+    search_phasor,
+)
 from orbitsr.law.select import Selection, choose
 from orbitsr.law.table import VARIABLES, LawTable, law_table
 from orbitsr.run import Run
@@ -152,6 +159,10 @@ def laws(
             )
         pha = search_phasor(x, data.phasor, data.var, data.amplitude_se_m, names)
         sel = choose([amp, pha], x, data.amplitude_se_m, names, n_symbols(len(names)))
+        if sel.selected is not None and math.isnan(sel.selected.loo_rmse_m):
+            sel.selected.loo_rmse_m = leave_one_out(
+                sel.selected, x, data.phasor, data.var, data.amplitude_se_m
+            )
         k = max_parameters(table.n_runs)
         if k < 4:
             sel.flags.append(

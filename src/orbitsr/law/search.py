@@ -45,6 +45,7 @@ __all__ = [
     "Candidate",
     "Front",
     "Scored",
+    "leave_one_out",
     "max_parameters",
     "n_symbols",
     "search_amplitude",
@@ -242,6 +243,18 @@ def search_amplitude(
     for m in members:
         m.loo_rmse_m = _loo_amplitude(m, x, y, w)
     return Front("amplitude_m", members, scored)
+
+
+def leave_one_out(
+    cand: Candidate, x: np.ndarray, phasor_m: np.ndarray, var_m2: np.ndarray, se_m: np.ndarray
+) -> float:
+    """A candidate's leave-one-run-out error (m), whichever front it came from: the
+    selected law need not be a front member, every scored law may be selected."""
+    if cand.fitted is not None:
+        return _loo_amplitude(cand, x, np.abs(phasor_m) / UNIT, 1.0 / (se_m / UNIT) ** 2)
+    if cand.exponents is not None:
+        return _loo_phasor(cand, x, phasor_m / UNIT, 1.0 / (var_m2 / UNIT**2))
+    return cand.loo_rmse_m
 
 
 def max_parameters(n_runs: int) -> int:
