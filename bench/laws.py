@@ -14,13 +14,15 @@ filled before timing; its cold enumeration is printed once per case).
 Machines here are shared, so absolute seconds mean little: each case is also
 timed in one process, and against the fits alone done as before issue 26
 (every form fitted on its own, one process; no polish, LOO or selection, so
-a lower bound of the old cost), in the same run, and the ratio printed.
+a lower bound of the old cost), in the same run, and the ratio printed; the
+CPU seconds of the one-process search are what it takes on an idle core.
 Targets (issue 26), medians of 3 on 2 cores: 3 s, 10 s, 30 s.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 
@@ -57,15 +59,19 @@ def tables(n_runs: int, n_vars: int, seed: int = 0) -> tuple[np.ndarray, list[tu
     return x, out
 
 
-def search(n_runs: int, n_vars: int, k: int | None) -> float:
+def search(n_runs: int, n_vars: int, k: int | None, cpu: list[float] | None = None) -> float:
+    """Wall seconds of the search; appends this process's CPU seconds to ``cpu`` (with
+    one process, what the search would take on an idle core)."""
     x, comps = tables(n_runs, n_vars)
     names = NAMES[:n_vars]
     _forms.cache_clear()  # every repeat reads the forms again, as a fresh process would
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for p, var, se in comps:
         amp = search_amplitude(x, np.abs(p), se, names, 9, n_workers=k)
         pha = search_phasor(x, p, var, se, names)
         choose([amp, pha], x, se, names, n_symbols(n_vars))
+    if cpu is not None:
+        cpu.append(time.process_time() - c0)
     return time.perf_counter() - t0
 
 
@@ -89,9 +95,11 @@ def main() -> None:
         "--baseline-repeats", type=int, default=1, help="repeats of the one-by-one fits"
     )
     args = parser.parse_args()
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"load average at the start: {load:.1f} on {os.cpu_count()} cores")
     print(
         f"{'runs×vars':>10s} {'median s':>9s} {'range s':>13s} {'1 process s':>12s} "
-        f"{'before s':>9s} {'× before':>9s} {'target':>7s}"
+        f"{'CPU s':>6s} {'before s':>9s} {'× before':>9s} {'target':>7s}"
     )
     for n_runs, n_vars, target in CASES:
         t0 = time.perf_counter()
@@ -100,12 +108,14 @@ def main() -> None:
         cached_forms(n_vars, 9, max_parameters(n_runs))  # fills the cache if empty
         print(f"{n_runs}×{n_vars}: enumeration without the cache {cold:.2f} s")
         now = [search(n_runs, n_vars, args.workers) for _ in range(args.repeats)]
-        one = [search(n_runs, n_vars, 1) for _ in range(args.repeats)]
+        cpu: list[float] = []
+        one = [search(n_runs, n_vars, 1, cpu) for _ in range(args.repeats)]
         old = [before(n_runs, n_vars) for _ in range(args.baseline_repeats)]
         m, m1, mo = statistics.median(now), statistics.median(one), statistics.median(old)
         print(
             f"{n_runs:>5d}×{n_vars:<4d} {m:9.2f} {min(now):6.2f}–{max(now):<6.2f} {m1:12.2f} "
-            f"{mo:9.2f} {m / mo:9.2f} {target:5.0f} s {'met' if m <= target else 'MISSED'}"
+            f"{statistics.median(cpu):6.2f} {mo:9.2f} {m / mo:9.2f} {target:5.0f} s "
+            f"{'met' if m <= target else 'MISSED'}"
         )
 
 
