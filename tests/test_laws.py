@@ -189,7 +189,7 @@ def test_quasi_static_table2_laws_predict_an_untested_load() -> None:
         pred = result.predict(law.component, non_torque_load_kN=150.0)
         assert abs(pred - measured) < max(4 * law.selected.loo_rmse_m, 0.3e-6), law.component
         checked += 1
-    assert checked >= 3
+    assert checked >= 6
     # the paper's 2p grows with the load either way (Table 2): a law that is not a constant
     two_p = result.law("main_shaft_2p").selected.expression
     assert F in two_p.free_symbols
@@ -402,21 +402,27 @@ def test_lawgen2_forward_laws_have_the_true_form_and_constants(lawgen2_laws: dic
             assert used == {LG2_SYMBOLS["n"]}, expr
             f = sp.lambdify(sym["n"], expr)
             assert f(20.0) / 400 == pytest.approx(p["a"], rel=0.03), expr
+        elif case == "inverse_n":
+            assert used == {LG2_SYMBOLS["n"]}, expr
+            f = sp.lambdify(sym["n"], expr)
+            b = (f(12.0) - f(24.0)) / (1 / 12 - 1 / 24)
+            assert b == pytest.approx(p["b"], rel=0.03)
+            assert f(1e9) == pytest.approx(p["a"], abs=0.1)
         elif case == "power_T":
             # T^0.7 is not in the search space (no general power): only its values count
             assert used == {LG2_SYMBOLS["T"]}, expr
         else:
             continue
         checked += 1
-    assert checked >= 3
+    assert checked >= 6
 
 
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
     reason="the table seeks one law per line, for its larger whirl on average; lawgen2's "
-    "backward-whirl laws (abs_F, two_var, sign_change, inverse_n) sit under a larger "
-    "constant forward whirl of the same line and are not searched (docs/laws.md, Limits)",
+    "backward-whirl laws abs_F, two_var and sign_change sit under a larger constant forward "
+    "whirl of the same line and are not searched (docs/laws.md, Limits)",
 )
 def test_lawgen2_backward_whirl_laws_are_searched(lawgen2_laws: dict) -> None:
     backward = [c for c, (law, *_rest) in lawgen2_laws.items() if law.whirl == "backward"]
