@@ -189,6 +189,7 @@ def test_default_points_span_the_ranges_and_are_not_collinear():
     assert max(n_values) - min(n_values) > 8.0  # a speed law needs a wide speed span
 
 
+@pytest.mark.slow  # shares the ~8 s fixture that writes and fits 9 cases x 8 runs
 def test_operating_point_in_truth_matches_the_files(generated):
     for case, g in generated.items():
         for run, rt in zip(g["runs"], g["truth"]["runs"], strict=True):
@@ -201,6 +202,7 @@ def test_operating_point_in_truth_matches_the_files(generated):
             assert math.isclose(rt["target_amplitude_um"], abs(want), rel_tol=1e-12)
 
 
+@pytest.mark.slow  # shares the ~8 s fixture that writes and fits 9 cases x 8 runs
 def test_fit_recovers_the_law_at_every_run(generated):
     worst = 0.0
     for case, g in generated.items():
@@ -222,6 +224,7 @@ def test_fit_recovers_the_law_at_every_run(generated):
     assert worst > 0.1  # the noise is really there: the fits are not exact
 
 
+@pytest.mark.slow  # shares the ~8 s fixture that writes and fits 9 cases x 8 runs
 def test_sign_change_phasor_flips_between_runs(generated):
     g = generated["sign_change"]
     direction = complex(*g["truth"]["target_direction"])
@@ -236,6 +239,7 @@ def test_sign_change_phasor_flips_between_runs(generated):
     assert all(abs(r["operating_point"]["F"] - zero) > 1.0 for r in g["truth"]["runs"])
 
 
+@pytest.mark.slow  # shares the ~8 s fixture that writes and fits 9 cases x 8 runs
 def test_non_targets_are_constant_and_recovered(generated):
     for case, g in generated.items():
         law = g["truth"]["law"]
@@ -261,13 +265,15 @@ def test_non_targets_are_constant_and_recovered(generated):
     )
 
 
-def _yule_walker(x: np.ndarray) -> tuple[float, float]:
+def _ar2_fit(x: np.ndarray) -> tuple[float, float]:
+    """Conditional least-squares AR(2) fit (Yule-Walker is biased for poles near 1)."""
     x = x - x.mean()
-    r = [float(np.dot(x[: x.size - k], x[k:]) / x.size) for k in range(3)]
-    a1, a2 = np.linalg.solve([[r[0], r[1]], [r[1], r[0]]], [r[1], r[2]])
+    lags = np.stack([x[1:-1], x[:-2]], axis=1)
+    (a1, a2), *_ = np.linalg.lstsq(lags, x[2:], rcond=None)
     return float(a1), float(a2)
 
 
+@pytest.mark.slow  # shares the ~8 s fixture that writes and fits 9 cases x 8 runs
 def test_noise_is_resonant_ar2_of_the_stated_size(generated):
     for g in generated.values():
         for rt, (_, resid) in zip(g["truth"]["runs"], g["fits"], strict=True):
@@ -275,13 +281,20 @@ def test_noise_is_resonant_ar2_of_the_stated_size(generated):
             assert 0.2 <= noise["std_um"] <= 1.0
             for axis in (resid.real, resid.imag):
                 assert abs(axis.std() / noise["std_um"] - 1) < 0.2
-                a1, a2 = _yule_walker(axis)
+                a1, a2 = _ar2_fit(axis)
                 assert abs(a1 - noise["a1"]) < 0.05 and abs(a2 - noise["a2"]) < 0.05
                 assert a2 < -0.6  # a second-order resonance, not an AR(1)
-            # The two axes are independent.
-            assert abs(np.corrcoef(resid.real, resid.imag)[0, 1]) < 0.1
+            # The two axes are independent: their correlation is within 4.5 standard errors of
+            # zero, the standard error of a correlation of two independent AR(2) series being
+            # sqrt(sum_k rho(k)^2 / N) (Bartlett).
+            rho = [1.0, noise["a1"] / (1 - noise["a2"])]
+            for _ in range(2000):
+                rho.append(noise["a1"] * rho[-1] + noise["a2"] * rho[-2])
+            se = math.sqrt((2 * np.sum(np.square(rho)) - 1) / resid.size)
+            assert abs(np.corrcoef(resid.real, resid.imag)[0, 1]) < 4.5 * se
 
 
+@pytest.mark.slow  # shares the ~8 s fixture that writes and fits 9 cases x 8 runs
 def test_speed_has_a_small_ripple_and_units_vary(generated):
     units = set()
     for g in generated.values():
