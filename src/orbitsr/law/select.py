@@ -243,10 +243,15 @@ def _identifiability(
         diff = np.abs(np.asarray(rival.predict(grid), float) - base)
     where = _suggest(grid, diff, x, APART_SE * sigma)
     more = f" (and {len(out.rivals) - 1} more)" if len(out.rivals) > 1 else ""
+    # name only the variables either law depends on: the others' grid values are arbitrary
+    used = {s.name for c in (sel, rival) for s in c.expression.free_symbols}
+    shown = [i for i, v in enumerate(names) if v in used] or list(range(len(names)))
+    sub = [names[i] for i in shown]
     out.flags.append(
         f"{n} runs cannot separate {describe(sel, names)} from {describe(rival, names)}{more} "
         f"(MDL {sel.bic:.1f} and {rival.bic:.1f}); they differ by {rel:.0%} "
-        f"({gap * 1e6:.3g} µm) at {_point(at, names)}; add a run at {_point(where, names)}"
+        f"({gap * 1e6:.3g} µm) at {_point(at[shown], sub)}; add a run at "
+        f"{_point(where[shown], sub)}"
     )
 
 
