@@ -11,7 +11,11 @@ Known answers and where they come from:
   equilibrium, hence planet weight 0 here).
 - Energy: Newmark average acceleration conserves energy exactly for a linear
   system; the ledger (work in by the excitations, drive and loads = damping +
-  change of stored energy) closes to far under 1 % of the damping losses.
+  change of stored energy) closes to 1e-6 of the damping losses at rated
+  torque (measured), the test asks 1e-3.
+- Time step: dt and dt/4 give every main line within 1 %, 10 % torque is
+  bounded and independent of the step, and a step Newton cannot converge is
+  an error, not a warning.
 - A clearance that never closes cannot change anything: the same run to
   round-off (1e-15 m).
 """
@@ -29,11 +33,12 @@ import pytest
 from click.testing import CliRunner
 
 from orbitsr.cli import main
-from orbitsr.exceptions import CaseError, OrbitsrError
+from orbitsr.exceptions import CaseError, OrbitsrError, SimulationError
 from orbitsr.kinematics import Kinematics
 from orbitsr.sim import load_case, simulate
 from orbitsr.sim.cases import SimCase
 from orbitsr.sim.dynamic import DynamicSpec, respond
+from orbitsr.sim.dynamic import simulate as simulate_dynamic
 from orbitsr.sim.dynamic.params import contact_ratio
 from orbitsr.sim.dynamic.truth import fit_lines
 
@@ -109,8 +114,76 @@ def test_energy_balance_over_a_steady_stretch(rated: SimCase) -> None:
     d_energy = led[-1, 0] - led[0, 0]
     work_in = (led[-1, 1] - led[0, 1]) + (led[-1, 2] - led[0, 2])
     damping = led[-1, 3] - led[0, 3]
-    assert damping > 10.0  # J per revolution: the meshes and supports do dissipate
-    assert abs(work_in - damping - d_energy) <= 0.01 * damping
+    # J per revolution (measured: excitations +4.31, loads -4.17, damping 0.046,
+    # stored +0.10; the 59 J of damping the rectangular mesh cycle's jumps fed
+    # into the unresolved modes is gone with the sliced mesh)
+    excitation = led[-1, 2] - led[0, 2]
+    assert excitation > 1.0 and damping > 0.01
+    assert abs(work_in - damping - d_energy) <= 1e-3 * damping
+
+
+MAIN_LINES = ("carrier_1p", "main_shaft_2p", "planet_runout", "sun_1x", "mesh")
+
+
+def test_every_main_line_converges_between_dt_and_a_quarter_of_it(rated: SimCase) -> None:
+    """dt = 1.25 ms (20 steps per mesh period) against dt/4: every main line within 1 %.
+
+    With the rectangular (unsliced) mesh stiffness the probe signal moved by
+    0.95 µm rms between 1.25 ms and 43 µs steps; with the sliced helical mesh
+    by 0.025 µm (measured), so the bound 0.1 µm fails on the old kernel.
+    """
+    c = _quiet(rated)
+    fine = copy.deepcopy(c)
+    fine.dynamic.steps_per_mesh = 4 * c.dynamic.steps_per_mesh
+    coarse_r, fine_r = respond(c, 4 * REV), respond(fine, 4 * REV)
+    assert fine_r.grid.dt <= coarse_r.grid.dt / 3.5
+    kin = _kin(c, coarse_r.t.size)
+    coarse, _ = fit_lines(coarse_r.probe, coarse_r.t, kin)
+    ref, _ = fit_lines(fine_r.probe, fine_r.t, kin)
+    for label in MAIN_LINES:
+        scale = max(abs(ref[label][0]), abs(ref[label][1]))
+        err = max(abs(coarse[label][0] - ref[label][0]), abs(coarse[label][1] - ref[label][1]))
+        assert err <= 0.01 * scale, (label, err / scale)
+    rms = np.sqrt(np.mean(np.abs(coarse_r.probe - fine_r.probe) ** 2))
+    assert rms < 0.1e-6
+
+
+def test_light_load_is_bounded_and_its_contact_loss_counted(rated: SimCase) -> None:
+    """10 % torque: the teeth stay in contact, and the orbit does not depend on the step.
+
+    Before (Newton's unconverged iterate accepted): a 1.7 mm orbit with mesh
+    forces −213× their mean. Measured now: 117 µm at dt and at dt/8, the
+    smallest mesh force 988 N of a 19 kN mean. At 1 % torque the meshes
+    rattle through their backlash, and the truth counts it.
+    """
+    c = _quiet(rated)
+    c.operating.torque_kNm = 32.5
+    coarse = respond(c, 2.0)
+    fine_case = copy.deepcopy(c)
+    fine_case.dynamic.steps_per_mesh = 8 * c.dynamic.steps_per_mesh
+    fine = respond(fine_case, 2.0)
+    assert np.max(np.abs(coarse.probe - fine.probe)) < 1e-6
+    assert np.abs(coarse.probe).max() < 200e-6  # rated torque's orbit is ~60 µm + offset
+    assert coarse.record.mesh_force.min() > 0.0
+    assert coarse.record.contact_open_steps.sum() == 0
+    c.operating.torque_kNm = 3.25
+    sim = simulate_dynamic(c, seconds=3.0, truth=False)
+    loss = sim.truth["integration"]["contact_loss"]
+    # sun meshes lose contact (or flip to the back flank) for over a fifth of the time
+    for i in range(3):
+        m = loss[f"sun_mesh_{i}"]
+        assert m["open_fraction"] + m["back_flank_fraction"] > 0.2
+    assert loss["worst_mesh_time_s"] > 0.2 * 4.0  # of 4 s (3 s + 1 s warm-up)
+    assert sim.truth["integration"]["steps_subdivided"] > 0
+
+
+def test_a_step_newton_cannot_converge_raises_and_says_where(rated: SimCase) -> None:
+    """1 % torque: whole steps fail while the teeth rattle; without sub-steps that is an error."""
+    c = _quiet(rated)
+    c.operating.torque_kNm = 3.25
+    c.dynamic.max_step_halvings = 0
+    with pytest.raises(SimulationError, match=r"at step \d+ of \d+ \(t = -?[0-9.]+ s\).*Newton"):
+        respond(c, 3.0)
 
 
 def test_a_clearance_that_never_closes_changes_nothing(rated: SimCase) -> None:
@@ -251,3 +324,39 @@ def test_import_orbitsr_does_not_import_numba() -> None:
     code = "import sys, orbitsr, orbitsr.sim; print('numba' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.stdout.strip() == "False", out.stderr
+
+
+@pytest.mark.parametrize(("planets", "singles", "pairs"), [(3, 6, 6), (4, 9, 6), (5, 6, 9)])
+def test_lin_parker_modal_structure_on_the_mean_stiffness(
+    planets: int, singles: int, pairs: int
+) -> None:
+    """Lin & Parker (1999), equally spaced planets, 3(N + 3) coordinates: 6 rotational
+    modes (single), 6 translational pairs and 3 planet modes of multiplicity N − 3.
+
+    N = 3: 6 singles, 6 pairs; N = 4: the planet modes are single (9, 6);
+    N = 5: they are pairs (6, 9).
+    """
+    from orbitsr.sim.dynamic.assemble import assemble, natural_frequencies
+
+    psi = 2 * np.pi * np.arange(planets) / planets
+    zeros = np.zeros(planets)
+    stage = assemble(
+        teeth=(99, 39, 21), psi=psi, alpha=math.radians(20), module_n=0.01, helix_deg=7.5,
+        stiff={"sun_mesh": 1.0e9, "ring_mesh": 1.5e9, "bearing": 2.0e9, "support": 3.7e8,
+               "float_clearance": math.inf, "stop": 0.0},
+        spec=DynamicSpec(), torque_Nm=325e3, weights=(120.0, 170.0), te=(zeros, zeros),
+        stiffness_variation=0.0, planet_runout=zeros.astype(complex), pinhole=zeros,
+        gravity_on=False,
+    )  # fmt: skip
+    f = natural_frequencies(stage)
+    assert f.size == 3 * (planets + 3)
+    groups: list[list[float]] = []
+    for value in f:
+        if groups and value - groups[-1][-1] <= 1e-6 * max(value, 1.0):
+            groups[-1].append(value)
+        else:
+            groups.append([value])
+    sizes = [len(g) for g in groups]
+    assert sizes.count(1) == singles
+    assert sizes.count(2) == pairs
+    assert sum(sizes) == f.size

@@ -22,6 +22,7 @@ __all__ = [
     "LoadShareError",
     "OrbitsrError",
     "RunFileError",
+    "SimulationError",
     "did_you_mean",
 ]
 
@@ -87,6 +88,10 @@ class LawError(OrbitsrError):
 
 class LoadShareError(OrbitsrError):
     """A run whose bearing gauges cannot give a load share."""
+
+
+class SimulationError(OrbitsrError):
+    """A simulation that cannot be completed (a time step that does not converge, ...)."""
 
 
 def did_you_mean(received: str, choices: Iterable[str]) -> str:

@@ -22,7 +22,7 @@ import numpy as np
 
 from orbitsr.sim.dynamic.params import DynamicSpec, GearGeometry
 
-__all__ = ["MECHANISMS", "Stage", "assemble"]
+__all__ = ["MECHANISMS", "Stage", "assemble", "natural_frequencies"]
 
 G = 9.81
 UM = 1e-6
@@ -91,6 +91,7 @@ class Stage:
     clear_s: float
     drive_torsion: float
     carrier_torque: float
+    overlap: np.ndarray = field(default_factory=lambda: np.zeros(0))  # face overlap ε_β per mesh
     info: dict[str, float] = field(default_factory=dict)
 
     @property
@@ -124,6 +125,7 @@ class Stage:
             dof(SUN, 0),
             float(self.k_stop),
             float(self.clear_s),
+            self.overlap,
         )
 
 
@@ -278,6 +280,12 @@ def assemble(
     duty = np.r_[np.full(npl, d_s), np.full(npl, d_r)]
     k_hi = np.r_[np.full(npl, hi_s), np.full(npl, hi_r)]
     k_lo = np.r_[np.full(npl, lo_s), np.full(npl, lo_r)]
+    # face overlap ε_β = b sin β / (π m_n) of each mesh: its slices' cycles spread over it
+    sin_b = math.sin(math.radians(helix_deg))
+    overlap = np.r_[
+        np.full(npl, spec.sun_face_width_mm * 1e-3 * sin_b / (math.pi * module_n)),
+        np.full(npl, spec.ring_face_width_mm * 1e-3 * sin_b / (math.pi * module_n)),
+    ]
 
     bear = np.zeros((npl, 2, n))
     pin = np.zeros((npl, 2))
@@ -332,10 +340,28 @@ def assemble(
         clear_s=clear_s,
         drive_torsion=spec.drive_torsion_Nm_per_rad,
         carrier_torque=torque_Nm,
+        overlap=overlap,
         info={
+            "sun_face_overlap": float(overlap[0]),
+            "ring_face_overlap": float(overlap[-1]),
             "sun_contact_ratio": geo.sun_contact_ratio,
             "ring_contact_ratio": geo.ring_contact_ratio,
             "sun_mesh_damping_N_s_per_m": float(cmesh[0]),
             "ring_mesh_damping_N_s_per_m": float(cmesh[-1]),
         },
     )
+
+
+def natural_frequencies(stage: Stage) -> np.ndarray:
+    """Natural frequencies of the stage on its mean stiffness, Hz (ascending).
+
+    Every contact closed at its mean stiffness (meshes, bearings), no speed
+    terms: the modes Lin & Parker (1999) describe, and the highest of them is
+    what a step resolving every retained mode would have to follow.
+    """
+    k = stage.k_lin + stage.w.T @ (stage.kmean[:, None] * stage.w)
+    for i in range(stage.bear.shape[0]):
+        k = k + stage.kb[i] * stage.bear[i].T @ stage.bear[i]
+    root = 1.0 / np.sqrt(stage.mass)
+    ev = np.linalg.eigvalsh(root[:, None] * k * root[None, :])
+    return np.sqrt(np.clip(ev, 0.0, None)) / (2.0 * math.pi)

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from orbitsr.exceptions import OrbitsrError
+from orbitsr.exceptions import OrbitsrError, SimulationError
 from orbitsr.sim.dynamic.assemble import Stage
 
 __all__ = ["Record", "run"]
@@ -27,6 +27,10 @@ class Record:
     ledger: np.ndarray  # (n_out, 4): E, external work, excitation work, damping
     mesh_force: np.ndarray  # (n_out, n_mesh) spring part of each mesh force, N
     newton_worst: int
+    contact_open_steps: np.ndarray  # (n_mesh, 2) steps with the teeth apart / on the back flank
+    n_steps: int
+    steps_subdivided: int  # steps whose Newton failed whole and were redone in sub-steps
+    finest_subdivision: int  # most sub-steps one step needed
 
 
 def _static(stage: Stage, kernel: object, theta: float, omega: float, accel: float,
@@ -69,8 +73,18 @@ def run(
     every: int,
     tol: float,
     max_iter: int = 30,
+    max_halvings: int = 8,
+    t0: float = 0.0,
 ) -> Record:
-    """Integrate the stage over the given step grid (see ``kernel.integrate``)."""
+    """Integrate the stage over the given step grid (see ``kernel.integrate``).
+
+    Raises
+    ------
+    SimulationError
+        A step's Newton iteration did not converge even in 2**max_halvings
+        sub-steps (no output is returned then: an unconverged iterate is not
+        a state of the model). ``t0`` is step 0's time, for the message.
+    """
     try:
         from orbitsr.sim.dynamic import kernel
     except ImportError as exc:  # pragma: no cover - numba is a dependency
@@ -80,16 +94,37 @@ def run(
     x0 = _static(
         stage, kernel, float(theta[0]), float(omega[0]), float(accel[0]), anchor[0], sun_force[0]
     )
-    xs, ledger, fm, worst = kernel.integrate(
+    xs, ledger, fm, counts, status = kernel.integrate(
         x0, stage.mass, stage.k_lin, stage.k_cent, stage.c_lin, stage.g_unit, stage.grav,
         stage.torque, stage.cent, stage.packed(), stage.spin, theta, omega, accel, anchor,
-        sun_force, dt, every, tol, max_iter,
+        sun_force, dt, every, tol, max_iter, max_halvings,
     )  # fmt: skip
-    if worst >= max_iter:
-        logger.warning("Newton took the maximum %d iterations at some step", max_iter)
+    fail = int(status[3])
+    if fail >= 0:
+        t_fail = t0 + fail * dt
+        cause = (
+            f"Newton did not converge in {max_iter} iterations (residual {status[5]:.3g} N)"
+            if status[4] == 1.0
+            else "the state became non-finite"
+        )
+        raise SimulationError(
+            f"the dynamic model failed at step {fail} of {theta.size - 1} "
+            f"(t = {t_fail:.6g} s), even split into {2**max_halvings} "
+            f"sub-steps of {dt / 2**max_halvings:.3g} s: {cause}; check the case's "
+            "[dynamic] stiffnesses, clearances and masses, or raise steps_per_mesh"
+        )
     if not np.all(np.isfinite(xs)):
-        raise OrbitsrError(
+        raise SimulationError(
             "the dynamic model diverged (non-finite displacements); check the case's "
             "[dynamic] stiffnesses and masses, or raise steps_per_mesh"
         )
-    return Record(x=xs, ledger=ledger, mesh_force=fm, newton_worst=int(worst))
+    return Record(
+        x=xs,
+        ledger=ledger,
+        mesh_force=fm,
+        newton_worst=int(status[0]),
+        contact_open_steps=counts,
+        n_steps=int(theta.size - 1),
+        steps_subdivided=int(status[1]),
+        finest_subdivision=int(2 ** status[2]),
+    )

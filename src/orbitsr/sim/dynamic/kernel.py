@@ -56,8 +56,19 @@ def _mesh_state(
     duty: np.ndarray,
     k_hi: np.ndarray,
     k_lo: np.ndarray,
+    overlap: np.ndarray,
 ) -> tuple[float, float, float]:
-    """Deflection, its rate and the stiffness of mesh ``j`` at one instant."""
+    """Deflection, its rate and the stiffness of mesh ``j`` at one instant.
+
+    The helical mesh is sliced across its face: each thin slice is a spur
+    mesh whose stiffness is the rectangular single/double contact cycle, and
+    slice to slice the cycle is shifted by up to the face overlap ε_β
+    (``overlap``, in mesh cycles). Summed over the face the stiffness is that
+    cycle averaged over a window of ε_β cycles: continuous, so its jumps no
+    longer excite the 0.1-2 kHz modes the step does not resolve (with the
+    rectangular wave the probe signal moved by 1 µm rms between 1.25 ms and
+    43 µs steps).
+    """
     d = 0.0
     dd = 0.0
     for i in range(x.size):
@@ -77,8 +88,18 @@ def _mesh_state(
     dd += anc_re[j] * adz + anc_im[j] * ady
     # single/double tooth contact: a rectangular wave in the mesh cycle
     cyc = mesh_ratio * theta / (2.0 * math.pi) + phase0[j]
-    frac = cyc - math.floor(cyc)
-    k = k_hi[j] if frac < duty[j] else k_lo[j]
+    wc = 0.5 * overlap[j]
+    if wc <= 0.0:
+        frac = cyc - math.floor(cyc)
+        k = k_hi[j] if frac < duty[j] else k_lo[j]
+        return d, dd, k
+    # share of the window in double contact: R(c) = floor(c) d + min(frac(c), d)
+    hi_end = cyc + wc
+    lo_end = cyc - wc
+    r_hi = math.floor(hi_end) * duty[j] + min(hi_end - math.floor(hi_end), duty[j])
+    r_lo = math.floor(lo_end) * duty[j] + min(lo_end - math.floor(lo_end), duty[j])
+    share = (r_hi - r_lo) / (2.0 * wc)
+    k = k_lo[j] + (k_hi[j] - k_lo[j]) * share
     return d, dd, k
 
 
@@ -156,6 +177,7 @@ def _forces(
         sun_iz,
         k_stop,
         clear_s,
+        overlap,
     ) = p
     n = x.size
     f[:] = 0.0
@@ -171,7 +193,7 @@ def _forces(
     for j in range(n_mesh):
         d, dd, kf = _mesh_state(
             j, x, v, theta, omega, az, ay, adz, ady, w, te_amp, te_phase, run_re, run_im,
-            run_ratio, anc_re, anc_im, mesh_ratio, phase0, duty, k_hi, k_lo,
+            run_ratio, anc_re, anc_im, mesh_ratio, phase0, duty, k_hi, k_lo, overlap,
         )  # fmt: skip
         k = kmean[j] * kf
         e, slope, h, share = _dead_zone(d, backlash[j], SMOOTH)
@@ -294,6 +316,106 @@ def _external(
 
 
 @njit(cache=True)
+def _newmark(
+    x: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    th: float,
+    om: float,
+    al: float,
+    anc: np.ndarray,
+    fe: np.ndarray,
+    mass: np.ndarray,
+    k_lin: np.ndarray,
+    k_cent: np.ndarray,
+    c_lin: np.ndarray,
+    g_unit: np.ndarray,
+    p: tuple,
+    dt: float,
+    tol: float,
+    max_iter: int,
+    f: np.ndarray,
+    fd: np.ndarray,
+    jk: np.ndarray,
+    jc: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, bool, float]:
+    """One Newmark step of ``dt`` from (x, v, a), Newton on the contacts.
+
+    Returns the new state, the Newton iterations, whether Newton converged
+    (no coordinate moved by more than ``tol`` within ``max_iter``, all
+    finite) and the last residual norm (N).
+    """
+    n = x.size
+    beta, gamma = 0.25, 0.5
+    inv_bdt2 = 1.0 / (beta * dt * dt)
+    x1 = x + dt * v + 0.5 * dt * dt * a
+    it = 0
+    cuts = 0
+    prev = np.inf
+    norm = np.inf
+    step = np.zeros(n)
+    ok = False
+    while True:
+        a1 = (x1 - x - dt * v) * inv_bdt2 - (0.5 / beta - 1.0) * a
+        v1 = v + dt * ((1.0 - gamma) * a + gamma * a1)
+        _forces(x1, v1, th, om, anc, p, f, fd, jk, jc, True)
+        kx = _mv(k_lin, x1) + om * om * _mv(k_cent, x1) + 0.5 * al * _mv(g_unit, x1)
+        res = mass * a1 + _mv(c_lin, v1) + om * _mv(g_unit, v1) + kx + f + fd - fe
+        norm = math.sqrt(_dot(res, res))
+        if not math.isfinite(norm):
+            break
+        # a contact that opens or closes can make a full Newton step
+        # overshoot: back off along it (halving) until the residual falls
+        if norm > prev and norm > 1e-3 and cuts < 20:
+            step *= 0.5
+            x1 = x1 + step
+            cuts += 1
+            continue
+        cuts = 0
+        prev = norm
+        jac = (
+            k_lin
+            + om * om * k_cent
+            + 0.5 * al * g_unit
+            + jk
+            + (gamma / (beta * dt)) * (c_lin + om * g_unit + jc)
+        )
+        for i in range(n):
+            jac[i, i] += mass[i] * inv_bdt2
+        step = _solve(jac, res)
+        x1 = x1 - step
+        it += 1
+        if np.max(np.abs(step)) < tol:
+            ok = True
+            for i in range(n):
+                if not math.isfinite(x1[i]):
+                    ok = False
+            break
+        if it >= max_iter:
+            break
+    a1 = (x1 - x - dt * v) * inv_bdt2 - (0.5 / beta - 1.0) * a
+    v1 = v + dt * ((1.0 - gamma) * a + gamma * a1)
+    return x1, v1, a1, it, ok, norm
+
+
+@njit(cache=True)
+def _open_count(x: np.ndarray, w: np.ndarray, p: tuple, th: float, om: float,
+                anc: np.ndarray, counts: np.ndarray) -> None:  # fmt: skip
+    """Add one to ``counts[j, 0]`` for every mesh j whose teeth do not touch, and
+    to ``counts[j, 1]`` for every one on its back flank."""
+    v0 = np.zeros(x.size)
+    for j in range(w.shape[0]):
+        d, _dd, _k = _mesh_state(
+            j, x, v0, th, om, anc[0], anc[1], anc[2], anc[3], w, p[4], p[5], p[6], p[7],
+            p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[24],
+        )  # fmt: skip
+        if -p[3][j] < d <= 0.0:
+            counts[j, 0] += 1
+        elif d <= -p[3][j]:
+            counts[j, 1] += 1
+
+
+@njit(cache=True)
 def integrate(
     x0: np.ndarray,
     mass: np.ndarray,
@@ -315,8 +437,13 @@ def integrate(
     every: int,
     tol: float,
     max_iter: int,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    max_halvings: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Integrate from ``x0`` (at rest) over ``theta.size - 1`` steps of ``dt``.
+
+    A step whose Newton iteration does not converge is redone as 2, 4, …,
+    2**max_halvings sub-steps (inputs interpolated linearly across it); if
+    even the finest fails, the loop stops and says where (``status``).
 
     Parameters
     ----------
@@ -334,6 +461,8 @@ def integrate(
         External force on the sun (the spline), N.
     every : int
         Record every ``every``-th step (point sampling at the output rate).
+    max_halvings : int
+        How many times a failing step may be halved.
 
     Returns
     -------
@@ -345,17 +474,24 @@ def integrate(
         and the damping dissipation, J.
     fm : array (n_out, n_mesh)
         Spring part of each mesh force, N.
-    worst : int
-        Most Newton iterations any step took.
+    counts : array (n_mesh, 2)
+        Steps each mesh spent with its teeth apart, and on its back flank.
+    status : array (6,)
+        Most Newton iterations any (sub-)step took; steps that needed
+        sub-steps; the finest sub-division used; the failing step (−1: none);
+        its cause (1 Newton did not converge, 2 non-finite state); the
+        residual norm there, N.
     """
     n = x0.size
     n_steps = theta.size - 1
     n_out = n_steps // every + 1
-    xs = np.empty((n_out, n))
+    xs = np.zeros((n_out, n))
     ledger = np.zeros((n_out, 4))
     n_mesh = p[0].shape[0]
-    fm = np.empty((n_out, n_mesh))
-    beta, gamma = 0.25, 0.5
+    fm = np.zeros((n_out, n_mesh))
+    counts = np.zeros((n_mesh, 2))
+    status = np.zeros(6)
+    status[3] = -1.0
     x = x0.copy()
     v = np.zeros(n)
     f = np.empty(n)
@@ -387,77 +523,76 @@ def integrate(
     fm[0] = fmesh
     worst = 0
     wmat = p[0]
-    inv_bdt2 = 1.0 / (beta * dt * dt)
+    anc = np.empty(4)
     for s in range(1, n_steps + 1):
-        th, om = theta[s], omega[s]
-        al = accel[s]
-        _external(
-            th, om, al, sun_force[s, 0], sun_force[s, 1], grav, torque, cent, spin, sun_iz, fe
-        )
-        x1 = x + dt * v + 0.5 * dt * dt * a
-        it = 0
-        cuts = 0
-        prev = np.inf
-        step = np.zeros(n)
+        # try the step whole, then in 2, 4, ... sub-steps from the same state
+        level = 0
         while True:
-            a1 = (x1 - x - dt * v) * inv_bdt2 - (0.5 / beta - 1.0) * a
-            v1 = v + dt * ((1.0 - gamma) * a + gamma * a1)
-            em, eo, fmesh = _forces(x1, v1, th, om, anchor[s], p, f, fd, jk, jc, True)
-            kx = _mv(k_lin, x1) + om * om * _mv(k_cent, x1) + 0.5 * al * _mv(g_unit, x1)
-            res = mass * a1 + _mv(c_lin, v1) + om * _mv(g_unit, v1) + kx + f + fd - fe
-            norm = math.sqrt(_dot(res, res))
-            # a contact that opens or closes can make a full Newton step
-            # overshoot: back off along it (halving) until the residual falls
-            if norm > prev and norm > 1e-3 and cuts < 20:
-                step *= 0.5
-                x1 = x1 + step
-                cuts += 1
-                continue
-            cuts = 0
-            prev = norm
-            jac = (
-                k_lin
-                + om * om * k_cent
-                + 0.5 * al * g_unit
-                + jk
-                + (gamma / (beta * dt)) * (c_lin + om * g_unit + jc)
-            )
-            for i in range(n):
-                jac[i, i] += mass[i] * inv_bdt2
-            step = _solve(jac, res)
-            x1 = x1 - step
-            it += 1
-            if np.max(np.abs(step)) < tol or it >= max_iter:
+            m = 1 << level
+            h = dt / m
+            xt, vt, at = x, v, a
+            wt_ext, wt_exc, wt_damp = w_ext, w_exc, w_damp
+            fdo, feo, fmo, emo = f_damp_old, f_ext_old, fmesh_old, e_mesh_old
+            good = True
+            for j in range(1, m + 1):
+                r = j / m  # linear interpolation across the whole step
+                th = theta[s - 1] + r * (theta[s] - theta[s - 1])
+                om = omega[s - 1] + r * (omega[s] - omega[s - 1])
+                al = accel[s - 1] + r * (accel[s] - accel[s - 1])
+                for q in range(4):
+                    anc[q] = anchor[s - 1, q] + r * (anchor[s, q] - anchor[s - 1, q])
+                fz = sun_force[s - 1, 0] + r * (sun_force[s, 0] - sun_force[s - 1, 0])
+                fy = sun_force[s - 1, 1] + r * (sun_force[s, 1] - sun_force[s - 1, 1])
+                _external(th, om, al, fz, fy, grav, torque, cent, spin, sun_iz, fe)
+                x1, v1, a1, it, ok, norm = _newmark(
+                    xt, vt, at, th, om, al, anc, fe, mass, k_lin, k_cent, c_lin, g_unit, p,
+                    h, tol, max_iter, f, fd, jk, jc,
+                )  # fmt: skip
+                worst = max(worst, it)
+                if not ok:
+                    good = False
+                    break
+                em, eo, fmesh = _forces(x1, v1, th, om, anc, p, f, fd, jk, jc, False)
+                dxs = x1 - xt
+                f_damp = fd + _mv(c_lin, v1)
+                # the work ledger, in the integrator's own discrete form
+                wt_ext += 0.5 * _dot(dxs, fe + feo)
+                wt_damp += 0.5 * _dot(dxs, f_damp + fdo)
+                # what the mesh potentials changed beyond the work of their forces
+                dmech = 0.0
+                for jj in range(n_mesh):
+                    wd = 0.0
+                    for i in range(n):
+                        wd += wmat[jj, i] * dxs[i]
+                    dmech += wd * 0.5 * (fmesh[jj] + fmo[jj])
+                wt_exc += em - emo - dmech
+                xt, vt, at = x1, v1, a1
+                fdo, feo, fmo, emo = f_damp, fe.copy(), fmesh.copy(), em
+            if good:
                 break
-        a1 = (x1 - x - dt * v) * inv_bdt2 - (0.5 / beta - 1.0) * a
-        v1 = v + dt * ((1.0 - gamma) * a + gamma * a1)
-        em, eo, fmesh = _forces(x1, v1, th, om, anchor[s], p, f, fd, jk, jc, False)
-        worst = max(worst, it)
-        dxs = x1 - x
-        f_damp = fd + _mv(c_lin, v1)
-        # the work ledger, in the integrator's own discrete form
-        w_ext += 0.5 * _dot(dxs, fe + f_ext_old)
-        w_damp += 0.5 * _dot(dxs, f_damp + f_damp_old)
-        # what the mesh potentials changed beyond the work of their forces
-        dmech = 0.0
-        for j in range(n_mesh):
-            wd = 0.0
-            for i in range(n):
-                wd += wmat[j, i] * dxs[i]
-            dmech += wd * 0.5 * (fmesh[j] + fmesh_old[j])
-        w_exc += em - e_mesh_old - dmech
-        x, v, a = x1, v1, a1
-        f_damp_old = f_damp
-        f_ext_old = fe.copy()
-        fmesh_old = fmesh.copy()
-        e_mesh_old = em
+            if level >= max_halvings:
+                status[0] = worst
+                status[3] = s
+                status[4] = 1.0 if math.isfinite(norm) else 2.0
+                status[5] = norm
+                return xs[: (s - 1) // every + 1], ledger, fm, counts, status
+            level += 1
+        if level > 0:
+            status[1] += 1
+            status[2] = max(status[2], level)
+        x, v, a = xt, vt, at
+        w_ext, w_exc, w_damp = wt_ext, wt_exc, wt_damp
+        f_damp_old, f_ext_old, fmesh_old, e_mesh_old = fdo, feo, fmo, emo
+        _open_count(x, wmat, p, theta[s], omega[s], anchor[s], counts)
         if s % every == 0:
             k = s // every
             xs[k] = x
-            fm[k] = fmesh
+            fm[k] = fmesh_old
+            om = omega[s]
             e_lin = 0.5 * _dot(x, _mv(k_lin, x)) + 0.5 * om * om * _dot(x, _mv(k_cent, x))
             ledger[k, 0] = 0.5 * _dot(v, mass * v) + e_lin + em + eo
             ledger[k, 1] = w_ext
             ledger[k, 2] = w_exc
             ledger[k, 3] = w_damp
-    return xs, ledger, fm, worst
+    status[0] = worst
+    return xs, ledger, fm, counts, status

@@ -44,6 +44,12 @@ class DynamicSpec:
     ring_stiffness_variation : float or None
         First-harmonic amplitude of the ring meshes' stiffness variation (None:
         the sun meshes' value, ``[sources.mesh_variation].stiffness_variation``).
+    sun_face_width_mm, ring_face_width_mm : float
+        Contact face width of the sun-planet and planet-ring meshes (GRC: sun
+        220 mm, planet 227.5 mm). The helical mesh is sliced across it: the
+        face overlap ε_β = b sin β / (π m_n) (0.914 and 0.945) spreads the
+        slices' contact cycles, so the stiffness cycle is continuous and its
+        first harmonic is ``stiffness_variation`` × sinc(ε_β) (0.093, 0.058).
     ring_sun_mesh_phase : float
         Phase of the ring meshes' contact cycle after the sun meshes', in mesh
         cycles (depends on tooth thicknesses; 0 for lack of data).
@@ -82,6 +88,12 @@ class DynamicSpec:
         switching mechanisms off, in carrier revolutions.
     newton_tol_m : float
         Newton stops when no coordinate changes by more than this.
+    newton_max_iter : int
+        Newton iterations a step may take before it counts as not converged.
+    max_step_halvings : int
+        A step whose Newton does not converge is redone in 2, 4, …,
+        2**max_step_halvings sub-steps; past that the run stops with a
+        :class:`~orbitsr.exceptions.SimulationError`.
     """
 
     sun_mass_kg: float = 120.0
@@ -103,6 +115,8 @@ class DynamicSpec:
     bearing_damping_ratio: float = 0.02
     ring_stiffness_variation: float | None = None
     ring_sun_mesh_phase: float = 0.0
+    sun_face_width_mm: float = 220.0
+    ring_face_width_mm: float = 227.5
     coupling_teeth: int = 60
     coupling_pitch_radius_m: float = 0.25
     coupling_friction: float = 0.1
@@ -126,6 +140,8 @@ class DynamicSpec:
     warmup_s: float = 1.0
     truth_revolutions: float = 4.0
     newton_tol_m: float = 1e-11
+    newton_max_iter: int = 30
+    max_step_halvings: int = 8
 
     def __post_init__(self) -> None:
         for name in (

@@ -21,7 +21,16 @@ import numpy as np
 from orbitsr.exceptions import CaseError
 from orbitsr.kinematics import Kinematics
 from orbitsr.run import Run
-from orbitsr.sim.dynamic.assemble import CARRIER, MECHANISMS, RING, SUN, Stage, assemble, dof
+from orbitsr.sim.dynamic.assemble import (
+    CARRIER,
+    MECHANISMS,
+    RING,
+    SUN,
+    Stage,
+    assemble,
+    dof,
+    natural_frequencies,
+)
 from orbitsr.sim.dynamic.coupling import Coupling, reaction
 from orbitsr.sim.dynamic.excite import (
     FINE,
@@ -258,7 +267,18 @@ def respond(
         gravity_on=grav is not None,
     )
     rec = run(
-        stage, theta, omega, accel, anchor, sun_force, grid.dt, grid.every, spec.newton_tol_m
+        stage,
+        theta,
+        omega,
+        accel,
+        anchor,
+        sun_force,
+        grid.dt,
+        grid.every,
+        spec.newton_tol_m,
+        max_iter=spec.newton_max_iter,
+        max_halvings=spec.max_step_halvings,
+        t0=float(ts[0]),
     )
 
     # -- outputs at the output instants from t = 0 -------------------------------------
@@ -299,6 +319,30 @@ def bearing_loads(stage: Stage, x: np.ndarray) -> np.ndarray:
     force = -(d[..., 0] + 1j * d[..., 1]) * scale  # on the planet
     tangent = 1j * np.exp(1j * stage.psi)
     return np.real(np.conj(tangent)[None, :] * force)
+
+
+def contact_loss(resp: Response) -> dict[str, Any]:
+    """Share of the integration steps each mesh spent with its teeth apart.
+
+    Counted at every step from the start of the warm-up (``open``: in the
+    backlash; ``back_flank``: driven on the back flank), and the time that
+    makes, s.
+    """
+    rec = resp.record
+    npl = resp.stage.n_planets
+    names = [f"sun_mesh_{i}" for i in range(npl)] + [f"ring_mesh_{i}" for i in range(npl)]
+    steps = max(rec.n_steps, 1)
+    out: dict[str, Any] = {
+        name: {
+            "open_fraction": float(rec.contact_open_steps[j, 0] / steps),
+            "back_flank_fraction": float(rec.contact_open_steps[j, 1] / steps),
+        }
+        for j, name in enumerate(names)
+    }
+    lost = rec.contact_open_steps.sum(axis=1)
+    out["worst_mesh_time_s"] = float(lost.max() * resp.grid.dt) if lost.size else 0.0
+    out["steps"] = int(rec.n_steps)
+    return out
 
 
 def _gauges(resp: Response, case: Case, rng: np.random.Generator) -> np.ndarray:
@@ -376,6 +420,7 @@ def simulate(
     )
     kin = Kinematics(gb, case.operating.rpm * RPM, sens.sample_rate_hz, n)
     info = truth_of(case, resp, kin, switch=truth)
+    f_top = float(natural_frequencies(resp.stage)[-1])
     info.update(
         {
             "schema": TRUTH_SCHEMA,
@@ -397,6 +442,11 @@ def simulate(
                 "steps_per_output_sample": resp.grid.every,
                 "steps_per_mesh_period": 1.0 / (resp.grid.dt * kin.frequency_hz("mesh")),
                 "newton_iterations_worst": resp.record.newton_worst,
+                "steps_subdivided": resp.record.steps_subdivided,
+                "finest_subdivision": resp.record.finest_subdivision,
+                "highest_mode_hz": f_top,
+                "steps_per_period_of_highest_mode": 1.0 / (resp.grid.dt * f_top),
+                "contact_loss": contact_loss(resp),
                 "output": "point sampling of the integrated state (no anti-alias filter, "
                 "like the GRC DAQ)",
                 **resp.stage.info,
