@@ -77,7 +77,9 @@ def _phasors(truth: dict) -> dict[str, list[complex]]:
 
 def test_linear_limit_agrees_with_quasi_static(rated: SimCase) -> None:
     c = _quiet(rated)
-    for name in ("gear_coupling_misalignment", "sun_spline_coupling"):
+    # the main-shaft moment reaches the sun through the shaft's tilt here, a
+    # prescribed gain c·H·M there: not the same model (next test)
+    for name in ("gear_coupling_misalignment", "sun_spline_coupling", "main_shaft_bending"):
         c.sources[name].enabled = False
     c.operating.rpm = 2.0
     c.sources["mesh_variation"].stiffness_variation = 0.0  # type: ignore[attr-defined]
@@ -87,12 +89,13 @@ def test_linear_limit_agrees_with_quasi_static(rated: SimCase) -> None:
     d.planet_bearing_clearance_um = 0.0
     d.carrier_support_N_per_m = d.ring_mount_N_per_m = 1e12
     d.ring_torsion_Nm_per_rad = 1e12
+    d.shaft_tilt_Nm_per_rad = 1e14  # a rigid carrier, as the quasi-static model's
     seconds = 60.0  # two carrier revolutions at 2 rpm
     qs = simulate(c, seconds=seconds)
     expected = _phasors(qs.truth)
     r = respond(c, seconds)
     lines, mean = fit_lines(r.probe, r.t, _kin(c, r.t.size))
-    # carrier runout + sun weight + rotor bending at 1p; planet runout; transmission error
+    # carrier runout + sun weight at 1p; planet runout; transmission error
     for label in ("carrier_1p", "planet_runout", "mesh"):
         f, b = expected[label]
         scale = max(abs(f), abs(b))
@@ -104,6 +107,71 @@ def test_linear_limit_agrees_with_quasi_static(rated: SimCase) -> None:
     expected_kg = np.array(list(qs.truth["kgamma_planet_mean"].values()))
     # planet C's pinhole: Kγ − 1 agrees to 2 %
     np.testing.assert_allclose(kg - 1, expected_kg - 1, rtol=0.02)
+
+
+def test_a_tilt_of_the_main_shaft_moves_the_sun_as_the_same_shift_by_runout(
+    rated: SimCase,
+) -> None:
+    """Floating sun, linear contacts: the sun cannot tell a carrier shift L φ at its
+    pins (the shaft tilted by the rotor moment) from a ring offset −L φ (runout).
+
+    Known answer: probe / (L φ) from bending = probe / (−a) from runout, both
+    backward 1p phasors, to 2 %. It fails if the tilt does not reach the pins,
+    acts with the wrong lever or sign, or if the probes ignore the carrier's
+    shift at the gear plane.
+    """
+    c = _quiet(rated)
+    for src in c.sources.values():
+        src.enabled = False
+    c.operating.rpm = 2.0
+    c.stage.support_N_per_m = 1.0  # floating: the sun support does not tell the frames apart
+    c.dynamic.planet_bearing_clearance_um = 0.0
+    c.dynamic.ring_mount_N_per_m = 1e12
+    seconds = 30.0
+    kin = _kin(c, round(seconds * 100))
+    bend = copy.deepcopy(c)
+    bend.sources["main_shaft_bending"].enabled = True
+    rb = respond(bend, seconds)
+    tilt = rb.stage.tilt_lever * (
+        rb.record.x[rb.grid.n_warm :, rb.stage.tilt]
+        + 1j * rb.record.x[rb.grid.n_warm :, rb.stage.tilt + 1]
+    )
+    shift, _ = fit_lines(tilt, rb.t, kin)
+    lines_b, _ = fit_lines(rb.probe, rb.t, kin)
+    run = copy.deepcopy(c)
+    run.sources["carrier_runout"].enabled = True
+    rr = respond(run, seconds)
+    lines_r, _ = fit_lines(rr.probe, rr.t, kin)
+    ro = run.sources["carrier_runout"]
+    a_b = ro.eccentricity_um * 1e-6 * np.exp(1j * math.radians(ro.angle_deg))  # type: ignore[attr-defined]
+    by_tilt = lines_b["carrier_1p"][1] / shift["carrier_1p"][1]
+    by_runout = lines_r["carrier_1p"][1] / (-a_b)
+    assert abs(shift["carrier_1p"][1]) > 1e-6  # the tilt does shift the pins (µm)
+    assert abs(by_tilt - by_runout) <= 0.02 * abs(by_runout)
+
+
+def test_a_stiffer_sun_support_shrinks_the_sun_float_lines(rated: SimCase) -> None:
+    """Causality: the main-shaft moment tilts the carrier, and the sun follows it
+    because it floats; holding it harder (support ×4) must shrink the sun's own
+    lines, and the probes (on the carrier) then see the carrier's shift, no
+    more. The old one-way ring offset, whose gain grew with the support, made
+    the 2p grow (5.96 → 9.73 µm) and a pinned sun move 1.4 mm."""
+    c = _quiet(rated, "main_shaft_bending", "gear_coupling_misalignment")
+    held = copy.deepcopy(c)
+    held.stage.support_N_per_m = 4 * c.stage.support_N_per_m
+    kin = _kin(c, round(2 * REV * 100))
+    sun, probe, shift = [], [], []
+    for case in (c, held):
+        r = respond(case, 2 * REV)
+        x = r.record.x[r.grid.n_warm :]
+        tilt = r.stage.tilt
+        pins = x[:, 0] + 1j * x[:, 1] + r.stage.tilt_lever * (x[:, tilt] + 1j * x[:, tilt + 1])
+        for out, u in ((sun, x[:, 6] + 1j * x[:, 7]), (probe, r.probe), (shift, pins)):
+            lines, _ = fit_lines(u, r.t, kin)
+            out.append({k: max(abs(f), abs(b)) for k, (f, b) in lines.items()})
+    for label in ("carrier_1p", "main_shaft_2p"):
+        assert sun[1][label] < 0.6 * sun[0][label], label
+        assert probe[1][label] < 1.05 * shift[1][label], label
 
 
 def test_energy_balance_over_a_steady_stretch(rated: SimCase) -> None:
@@ -118,7 +186,7 @@ def test_energy_balance_over_a_steady_stretch(rated: SimCase) -> None:
     # stored +0.10; the 59 J of damping the rectangular mesh cycle's jumps fed
     # into the unresolved modes is gone with the sliced mesh)
     excitation = led[-1, 2] - led[0, 2]
-    assert excitation > 1.0 and damping > 0.01
+    assert excitation > 0.3 and damping > 0.01
     assert abs(work_in - damping - d_energy) <= 1e-3 * damping
 
 
@@ -326,15 +394,16 @@ def test_import_orbitsr_does_not_import_numba() -> None:
     assert out.stdout.strip() == "False", out.stderr
 
 
-@pytest.mark.parametrize(("planets", "singles", "pairs"), [(3, 6, 6), (4, 9, 6), (5, 6, 9)])
+@pytest.mark.parametrize(("planets", "singles", "pairs"), [(3, 6, 7), (4, 9, 7), (5, 6, 10)])
 def test_lin_parker_modal_structure_on_the_mean_stiffness(
     planets: int, singles: int, pairs: int
 ) -> None:
     """Lin & Parker (1999), equally spaced planets, 3(N + 3) coordinates: 6 rotational
     modes (single), 6 translational pairs and 3 planet modes of multiplicity N − 3.
 
-    N = 3: 6 singles, 6 pairs; N = 4: the planet modes are single (9, 6);
-    N = 5: they are pairs (6, 9).
+    The carrier's tilt (two more coordinates, isotropic like a translation)
+    adds one translational pair. N = 3: 6 singles, 7 pairs; N = 4: the planet
+    modes are single (9, 7); N = 5: they are pairs (6, 10).
     """
     from orbitsr.sim.dynamic.assemble import assemble, natural_frequencies
 
@@ -349,7 +418,7 @@ def test_lin_parker_modal_structure_on_the_mean_stiffness(
         gravity_on=False,
     )  # fmt: skip
     f = natural_frequencies(stage)
-    assert f.size == 3 * (planets + 3)
+    assert f.size == 3 * (planets + 3) + 2
     groups: list[list[float]] = []
     for value in f:
         if groups and value - groups[-1][-1] <= 1e-6 * max(value, 1.0):

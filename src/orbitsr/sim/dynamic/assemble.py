@@ -91,6 +91,9 @@ class Stage:
     clear_s: float
     drive_torsion: float
     carrier_torque: float
+    tilt: int = 0  # index of the carrier-tilt coordinates (z, y)
+    tilt_lever: float = 0.0  # m, tilt centre to the gear plane
+    tilt_stiffness: float = 1.0  # N·m/rad
     overlap: np.ndarray = field(default_factory=lambda: np.zeros(0))  # face overlap ε_β per mesh
     info: dict[str, float] = field(default_factory=dict)
 
@@ -159,6 +162,7 @@ def assemble(
     planet_runout: np.ndarray,
     pinhole: np.ndarray,
     gravity_on: bool,
+    tilt_lever_m: float = 0.0,
 ) -> Stage:
     """Build the stage.
 
@@ -174,12 +178,16 @@ def assemble(
         Each planet gear's eccentricity at t = 0, carrier frame, m.
     pinhole : (n,)
         Tangential pin position errors, m.
+    tilt_lever_m : float
+        Axial distance from the main shaft's tilt centre to the gear plane (0:
+        the tilt does not reach the planets, a rigid structure).
     """
     ring_t, planet_t, sun_t = teeth
     npl = psi.size
     geo = GearGeometry.of(ring_t, planet_t, sun_t, alpha, module_n, helix_deg)
     nb = 3 + npl
-    n = 3 * nb
+    tilt = 3 * nb
+    n = tilt + 2
     radial = np.exp(1j * psi)
     tangent = 1j * radial
     nvec = tangent * np.exp(1j * alpha)
@@ -204,6 +212,13 @@ def assemble(
         k_cent[dof(b, 0), dof(b, 0)] = k_cent[dof(b, 1), dof(b, 1)] = -m
         g_unit[dof(b, 0), dof(b, 1)] = -2.0 * m
         g_unit[dof(b, 1), dof(b, 0)] = 2.0 * m
+    # the carrier's tilt, in the same rotating frame (its speed terms are
+    # 1e-5 of its stiffness; kept so the frame is treated alike)
+    for k in (0, 1):
+        mass[tilt + k] = spec.carrier_tilt_inertia_kgm2
+        k_cent[tilt + k, tilt + k] = -spec.carrier_tilt_inertia_kgm2
+    g_unit[tilt, tilt + 1] = -2.0 * spec.carrier_tilt_inertia_kgm2
+    g_unit[tilt + 1, tilt] = 2.0 * spec.carrier_tilt_inertia_kgm2
     if gravity_on:
         weight = [spec.carrier_mass_kg, spec.ring_mass_kg, weights[0]] + [weights[1]] * npl
         for b in range(nb):
@@ -227,6 +242,8 @@ def assemble(
         spring(dof(CARRIER, k), spec.carrier_support_N_per_m)
         spring(dof(RING, k), spec.ring_mount_N_per_m)
         spring(dof(SUN, k), stiff["support"])
+    for k in (0, 1):
+        spring(tilt + k, spec.shaft_tilt_Nm_per_rad)
     spring(dof(CARRIER, 2), spec.drive_torsion_Nm_per_rad)
     spring(dof(RING, 2), spec.ring_torsion_Nm_per_rad)
 
@@ -293,6 +310,7 @@ def assemble(
         p = 3 + i
         bear[i, 0, dof(p, 0)] = bear[i, 1, dof(p, 1)] = 1.0
         bear[i, 0, dof(CARRIER, 0)] = bear[i, 1, dof(CARRIER, 1)] = -1.0
+        bear[i, 0, tilt] = bear[i, 1, tilt + 1] = -tilt_lever_m
         bear[i, 0, dof(CARRIER, 2)] = radius * math.sin(psi[i])
         bear[i, 1, dof(CARRIER, 2)] = -radius * math.cos(psi[i])
         pin[i] = (pinhole[i] * tangent[i].real, pinhole[i] * tangent[i].imag)
@@ -341,6 +359,9 @@ def assemble(
         drive_torsion=spec.drive_torsion_Nm_per_rad,
         carrier_torque=torque_Nm,
         overlap=overlap,
+        tilt=tilt,
+        tilt_lever=tilt_lever_m,
+        tilt_stiffness=spec.shaft_tilt_Nm_per_rad,
         info={
             "sun_face_overlap": float(overlap[0]),
             "ring_face_overlap": float(overlap[-1]),

@@ -43,8 +43,8 @@ def _static(stage: Stage, kernel: object, theta: float, omega: float, accel: flo
     fe = np.empty(n)
     p = stage.packed()
     kernel._external(  # type: ignore[attr-defined]
-        theta, omega, accel, sun_force[0], sun_force[1], stage.grav, stage.torque, stage.cent,
-        stage.spin, p[21], fe,
+        theta, omega, accel, sun_force, stage.grav, stage.torque, stage.cent, stage.spin, p[21],
+        fe,
     )  # fmt: skip
     v = np.zeros(n)
     k_eff = stage.k_lin + omega**2 * stage.k_cent + 0.5 * accel * stage.g_unit

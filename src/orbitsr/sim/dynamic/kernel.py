@@ -284,8 +284,7 @@ def _external(
     theta: float,
     omega: float,
     accel: float,
-    fz_sun: float,
-    fy_sun: float,
+    load: np.ndarray,
     grav: np.ndarray,
     torque: np.ndarray,
     cent: np.ndarray,
@@ -311,8 +310,12 @@ def _external(
         # Euler force -i Ω̇ m p0: z gains +Ω̇ (m p0)_y, y gains -Ω̇ (m p0)_z
         out[b] += accel * cent[b + 1]
         out[b + 1] -= accel * cent[b]
-    out[sun_iz] += fz_sun
-    out[sun_iz + 1] += fy_sun
+    # the spline's force on the sun; the main-shaft moment on the carrier's
+    # tilt, the last two coordinates
+    out[sun_iz] += load[0]
+    out[sun_iz + 1] += load[1]
+    out[n - 2] += load[2]
+    out[n - 1] += load[3]
 
 
 @njit(cache=True)
@@ -457,8 +460,10 @@ def integrate(
         Carrier angle, speed and angular acceleration at every step.
     anchor : array (n_steps + 1, 4)
         Ring-centre offset in the carrier frame (z, y) and its rate.
-    sun_force : array (n_steps + 1, 2)
-        External force on the sun (the spline), N.
+    sun_force : array (n_steps + 1, 4)
+        External loads: the force on the sun (the spline), N, z and y; the
+        main-shaft moment on the carrier's tilt (the last two coordinates),
+        N·m, as the generalised force i M.
     every : int
         Record every ``every``-th step (point sampling at the output rate).
     max_halvings : int
@@ -503,8 +508,7 @@ def integrate(
     em, eo, fmesh = _forces(x, v, theta[0], omega[0], anchor[0], p, f, fd, jk, jc, False)
     sun_iz = p[21]
     _external(
-        theta[0], omega[0], accel[0], sun_force[0, 0], sun_force[0, 1], grav, torque, cent,
-        spin, sun_iz, fe,
+        theta[0], omega[0], accel[0], sun_force[0], grav, torque, cent, spin, sun_iz, fe,
     )  # fmt: skip
     kx = _mv(k_lin, x) + omega[0] ** 2 * _mv(k_cent, x) + 0.5 * accel[0] * _mv(g_unit, x)
     rhs = fe - kx - f - fd - _mv(c_lin, v) - omega[0] * _mv(g_unit, v)
@@ -524,6 +528,7 @@ def integrate(
     worst = 0
     wmat = p[0]
     anc = np.empty(4)
+    load = np.empty(4)
     for s in range(1, n_steps + 1):
         # try the step whole, then in 2, 4, ... sub-steps from the same state
         level = 0
@@ -541,9 +546,9 @@ def integrate(
                 al = accel[s - 1] + r * (accel[s] - accel[s - 1])
                 for q in range(4):
                     anc[q] = anchor[s - 1, q] + r * (anchor[s, q] - anchor[s - 1, q])
-                fz = sun_force[s - 1, 0] + r * (sun_force[s, 0] - sun_force[s - 1, 0])
-                fy = sun_force[s - 1, 1] + r * (sun_force[s, 1] - sun_force[s - 1, 1])
-                _external(th, om, al, fz, fy, grav, torque, cent, spin, sun_iz, fe)
+                for q in range(4):
+                    load[q] = sun_force[s - 1, q] + r * (sun_force[s, q] - sun_force[s - 1, q])
+                _external(th, om, al, load, grav, torque, cent, spin, sun_iz, fe)
                 x1, v1, a1, it, ok, norm = _newmark(
                     xt, vt, at, th, om, al, anc, fe, mass, k_lin, k_cent, c_lin, g_unit, p,
                     h, tol, max_iter, f, fd, jk, jc,

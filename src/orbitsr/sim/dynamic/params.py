@@ -30,6 +30,17 @@ class DynamicSpec:
         Polar moments of inertia.
     carrier_support_N_per_m : float
         Radial stiffness of the carrier bearings.
+    shaft_tilt_Nm_per_rad : float
+        Tilt stiffness of the main shaft and carrier at the carrier (the
+        main-shaft moment over the carrier's slope). Calibrated: it makes
+        grc-rated's sun move 0.155 µm per kN·m of fixed-space moment (the
+        quasi-static model's ``compliance_um_per_kNm``), docs/simulator.md.
+    carrier_tilt_inertia_kgm2 : float
+        Transverse moment of inertia of carrier and main shaft about the tilt
+        centre.
+    carrier_tilt_lever_m : float
+        Axial distance from the tilt centre to the gear plane: a slope φ
+        shifts the planets' pins by L φ.
     ring_mount_N_per_m, ring_torsion_Nm_per_rad : float
         The ring on the housing: radial and torsional stiffness.
     drive_torsion_Nm_per_rad : float
@@ -106,6 +117,9 @@ class DynamicSpec:
     ring_inertia_kgm2: float = 250.0
     carrier_support_N_per_m: float = 5.0e9
     ring_mount_N_per_m: float = 5.0e9
+    shaft_tilt_Nm_per_rad: float = 1.0e9
+    carrier_tilt_inertia_kgm2: float = 60.0
+    carrier_tilt_lever_m: float = 0.5
     ring_torsion_Nm_per_rad: float = 5.0e8
     drive_torsion_Nm_per_rad: float = 1.0e8
     planet_bearing_clearance_um: float = 60.0

@@ -37,7 +37,6 @@ from orbitsr.sim.dynamic.excite import (
     Grid,
     carrier_angle,
     spline_force,
-    structure_response,
 )
 from orbitsr.sim.dynamic.integrate import Record, run
 from orbitsr.sim.dynamic.params import DynamicSpec
@@ -165,11 +164,7 @@ def respond(
     # -- main-shaft moments and the structure, on a fine slow grid --------------
     st = case.structure
     fine_fs = FINE * fs
-    # the mode needs time to settle: start its grid earlier than the loop
-    settle = 0.0
-    if st.fidelity == "flexible":
-        settle = 6.0 / max(st.damping_ratio * 2 * np.pi * st.natural_frequency_hz, 1e-3)
-    t0 = ts[0] - min(settle, 600.0)
+    t0 = ts[0]
     tf = np.arange(t0, ts[-1] + 2.0 / fine_fs, 1.0 / fine_fs)
     thf, omf, _ = carrier_angle(tf, w0, op.speed_variation, op.speed_period_s)
     moment = np.zeros(tf.size, complex)
@@ -180,24 +175,10 @@ def respond(
     if _source(case, "gear_coupling_misalignment", off, ErrorSource) is not None:
         cpl = _coupling(spec, "coupling", spec.coupling_lever_m, spec.coupling_seed)
         moment += reaction(cpl, thf, omf, torque, coupling_misalignment(spec, load))
-    # kappa maps the quasi-static compliance (sun per moment) onto the ring offset
-    kp = 1.0 / (
-        1.0 / case.stage.sun_mesh_N_per_m
-        + 1.0 / case.stage.ring_mesh_N_per_m
-        + (2 * math.cos(alpha)) ** 2 / case.stage.bearing_N_per_m
-    )
-    kappa = 2 * case.stage.support_N_per_m / (npl * kp)
-    if st.fidelity == "flexible":
-        tilt = structure_response(moment, fine_fs, st.natural_frequency_hz, st.damping_ratio)
-        # mode shape: in the float limit the sun moves e^{2iα} q / (1 + κ) for a
-        # carrier shift q against the ring, so this q moves it by c·H·M, as the
-        # quasi-static model's flexible structure does
-        gain = st.compliance_um_per_kNm * UM / 1e3 * (1 + kappa)
-        q = gain * np.exp(-2j * alpha) * tilt
-    else:
-        tilt = moment
-        q = np.zeros(tf.size, complex)
-    ring_offset = -np.interp(ts, tf, q.real) - 1j * np.interp(ts, tf, q.imag)
+    # the moment loads the main shaft's tilt (a generalised force i M, see
+    # assemble); a rigid structure does not pass the tilt to the planets
+    flexible = st.fidelity == "flexible"
+    ring_offset = np.zeros(ts.size, complex)
     runout = _source(case, "carrier_runout", off, CarrierRunout)
     if runout is not None:
         d0 = runout.eccentricity_um * UM * np.exp(1j * math.radians(runout.angle_deg))
@@ -205,7 +186,10 @@ def respond(
     rate = np.gradient(ring_offset, grid.dt)
     anchor = np.stack([ring_offset.real, ring_offset.imag, rate.real, rate.imag], axis=1)
 
-    sun_force = np.zeros((ts.size, 2))
+    sun_force = np.zeros((ts.size, 4))
+    shaft = 1j * moment
+    sun_force[:, 2] = np.interp(ts, tf, shaft.real)
+    sun_force[:, 3] = np.interp(ts, tf, shaft.imag)
     if _source(case, "sun_spline_coupling", off, ErrorSource) is not None:
         spl = _coupling(spec, "spline", spec.spline_length_m, spec.coupling_seed + 1)
         gs = spec.spline_misalignment_mrad
@@ -265,6 +249,7 @@ def respond(
         planet_runout=e0,
         pinhole=pin,
         gravity_on=grav is not None,
+        tilt_lever_m=spec.carrier_tilt_lever_m if flexible else 0.0,
     )
     rec = run(
         stage,
@@ -287,14 +272,18 @@ def respond(
     idx = np.arange(grid.n_warm, grid.n_warm + n) * grid.every
     t, th, om = ts[idx], theta[idx], omega[idx]
     sun = x[:, dof(SUN, 0)] + 1j * x[:, dof(SUN, 1)]
-    carrier = x[:, dof(CARRIER, 0)] + 1j * x[:, dof(CARRIER, 1)]
+    tilt_state = x[:, stage.tilt] + 1j * x[:, stage.tilt + 1]
+    # the probes sit on the carrier at the gear plane: its shift there is u_C + L φ
+    carrier = x[:, dof(CARRIER, 0)] + 1j * x[:, dof(CARRIER, 1)] + stage.tilt_lever * tilt_state
     probe = sun - carrier
     sr = _source(case, "sun_runout", off, SunRunout)
     if sr is not None:
         e_s = sr.eccentricity_um * UM * np.exp(1j * math.radians(sr.angle_deg))
         probe = probe + e_s * np.exp(1j * (gb.ring_teeth / gb.sun_teeth) * th)
     bearing = bearing_loads(stage, x)
-    tilt_t = np.interp(t, tf, tilt.real) + 1j * np.interp(t, tf, tilt.imag)
+    # the moment the shaft's tilt carries (the applied moment, less what the
+    # planets' bearings take back): the rows split by it
+    tilt_t = -1j * stage.tilt_stiffness * tilt_state
     excess = st.row_tilt_per_kNm * np.real(
         np.conj(np.exp(1j * psi))[None, :] * tilt_t[:, None] / 1e3
     )
