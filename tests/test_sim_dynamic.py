@@ -174,6 +174,37 @@ def test_a_stiffer_sun_support_shrinks_the_sun_float_lines(rated: SimCase) -> No
         assert probe[1][label] < 1.05 * shift[1][label], label
 
 
+def test_the_coupling_2p_comes_from_its_misalignment_and_contact_pattern(
+    rated: SimCase,
+) -> None:
+    """Causality at the gear coupling: no misalignment, no 2p; a contact pattern
+    twice as sensitive to misalignment (less crowning) gives a larger 2p.
+
+    Measured (coupling alone, 2 revolutions, larger of F, B): 5.994 µm as
+    shipped, 3e-15 m aligned, 11.79 µm with the pattern's sensitivity
+    doubled. Friction is not asserted: in this model it makes a fixed-space
+    moment and odd shaft orders, not the 2p (doubled: 5.994 µm, unchanged;
+    docs/simulator.md).
+    """
+    c = _quiet(rated, "gear_coupling_misalignment")
+    kin = _kin(c, round(2 * REV * 100))
+
+    def two_p(case: SimCase) -> float:
+        r = respond(case, 2 * REV)
+        lines, _ = fit_lines(r.probe, r.t, kin)
+        return max(abs(lines["main_shaft_2p"][0]), abs(lines["main_shaft_2p"][1]))
+
+    base = two_p(c)
+    aligned = copy.deepcopy(c)
+    aligned.dynamic.coupling_misalignment_mrad = [0.0, 0.0]
+    aligned.dynamic.coupling_misalignment_mrad_per_kN = [0.0, 0.0]
+    sharper = copy.deepcopy(c)
+    sharper.dynamic.coupling_load_modulation_per_mrad *= 2
+    assert base > 1e-6
+    assert two_p(aligned) < 0.01 * base
+    assert two_p(sharper) > 1.2 * base
+
+
 def test_energy_balance_over_a_steady_stretch(rated: SimCase) -> None:
     """Work in (excitations, drive and load torques, weights) = damping + stored energy."""
     c = _quiet(rated)
