@@ -1,4 +1,4 @@
-"""Time grids and the slow excitations: speed, main-shaft moments, structure, spline.
+"""Time grids and the slow excitations: speed and the spline's force.
 
 The loop steps at ``dt`` (at least 20 steps per tooth-mesh period, an integer
 number per output sample). The main-shaft moments and the spline's reaction
@@ -15,7 +15,7 @@ import numpy as np
 
 from orbitsr.sim.dynamic.coupling import Coupling, reaction
 
-__all__ = ["Grid", "carrier_angle", "structure_response"]
+__all__ = ["Grid", "carrier_angle", "spline_force"]
 
 FINE = 4  # the moment grid's rate over the output rate
 
@@ -51,21 +51,6 @@ def carrier_angle(
     k = 2 * np.pi / period
     theta = w0 * (t - variation / k * (np.cos(k * t) - 1.0))
     return theta, w0 * (1.0 + variation * np.sin(k * t)), w0 * variation * k * np.cos(k * t)
-
-
-def structure_response(
-    moment: np.ndarray, fs: float, natural_hz: float, damping: float
-) -> np.ndarray:
-    """One structural mode, H = 1 / (1 − (f/f_n)² + 2iζ f/f_n), applied to a moment series.
-
-    The moment is complex, in the carrier frame; the filter is discretised by
-    the bilinear transform (f_n ≪ fs, so no prewarping is needed).
-    """
-    from scipy import signal  # imported on use: orbitsr.sim's import stays light
-
-    wn = 2 * np.pi * natural_hz
-    b, a = signal.bilinear([wn**2], [1.0, 2 * damping * wn, wn**2], fs=fs)
-    return signal.lfilter(b, a, moment)
 
 
 def spline_force(

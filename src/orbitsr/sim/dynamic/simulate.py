@@ -3,9 +3,10 @@
 The case's tables map onto the dynamic model as follows: ``[stage]``
 stiffnesses are the mesh, bearing and sun-support springs and the float stop;
 ``[sources.*]`` are the error sources (each switches one mechanism);
-``[structure]`` is the main-shaft/carrier mode through which the main-shaft
-moments move the carrier against the ring; ``[dynamic]`` is what only this
-model needs (:class:`~orbitsr.sim.dynamic.params.DynamicSpec`).
+``[structure]`` gives only its fidelity (``rigid``: the shaft's tilt does
+not reach the planets) and the rows' split per moment: the main-shaft
+moments load the carrier's tilt coordinate, a part of the model; ``[dynamic]``
+is what only this model needs (:class:`~orbitsr.sim.dynamic.params.DynamicSpec`).
 """
 
 from __future__ import annotations
