@@ -10,8 +10,10 @@ softening) are the matrices; ``f_nl`` holds the contacts: meshes with
 time-varying stiffness and backlash, planet bearings with radial clearance and
 the sun's stop. Average acceleration (γ = 1/2, β = 1/4) adds no numerical
 damping, so the work ledger the loop keeps closes to the Newton tolerance; the
-unresolved mesh modes (1-2 kHz at ~800 Hz steps) stay bounded, and they are
-driven only through the < 50 Hz excitations.
+unresolved modes (0.1-2.1 kHz at 800 steps a second) stay bounded, and the
+sliced helical mesh's continuous stiffness cycle leaves them driven only
+quasi-statically by the < 50 Hz excitations. A step whose Newton iteration
+does not converge is redone in sub-steps, never accepted.
 
 This module (and :mod:`orbitsr.sim.dynamic.linalg`) imports numba; only
 :mod:`orbitsr.sim.dynamic.integrate` imports it, inside a function, so
