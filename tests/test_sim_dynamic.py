@@ -11,7 +11,11 @@ Known answers and where they come from:
   equilibrium, hence planet weight 0 here).
 - Energy: Newmark average acceleration conserves energy exactly for a linear
   system; the ledger (work in by the excitations, drive and loads = damping +
-  change of stored energy) closes to far under 1 % of the damping losses.
+  change of stored energy) closes to 1e-6 of the damping losses at rated
+  torque (measured), the test asks 1e-3.
+- Time step: dt and dt/4 give every main line within 1 %, 10 % torque is
+  bounded and independent of the step, and a step Newton cannot converge is
+  an error, not a warning.
 - A clearance that never closes cannot change anything: the same run to
   round-off (1e-15 m).
 """
@@ -29,11 +33,12 @@ import pytest
 from click.testing import CliRunner
 
 from orbitsr.cli import main
-from orbitsr.exceptions import CaseError, OrbitsrError
+from orbitsr.exceptions import CaseError, OrbitsrError, SimulationError
 from orbitsr.kinematics import Kinematics
 from orbitsr.sim import load_case, simulate
 from orbitsr.sim.cases import SimCase
 from orbitsr.sim.dynamic import DynamicSpec, respond
+from orbitsr.sim.dynamic import simulate as simulate_dynamic
 from orbitsr.sim.dynamic.params import contact_ratio
 from orbitsr.sim.dynamic.truth import fit_lines
 
@@ -72,7 +77,9 @@ def _phasors(truth: dict) -> dict[str, list[complex]]:
 
 def test_linear_limit_agrees_with_quasi_static(rated: SimCase) -> None:
     c = _quiet(rated)
-    for name in ("gear_coupling_misalignment", "sun_spline_coupling"):
+    # the main-shaft moment reaches the sun through the shaft's tilt here, a
+    # prescribed gain c·H·M there: not the same model (next test)
+    for name in ("gear_coupling_misalignment", "sun_spline_coupling", "main_shaft_bending"):
         c.sources[name].enabled = False
     c.operating.rpm = 2.0
     c.sources["mesh_variation"].stiffness_variation = 0.0  # type: ignore[attr-defined]
@@ -82,12 +89,13 @@ def test_linear_limit_agrees_with_quasi_static(rated: SimCase) -> None:
     d.planet_bearing_clearance_um = 0.0
     d.carrier_support_N_per_m = d.ring_mount_N_per_m = 1e12
     d.ring_torsion_Nm_per_rad = 1e12
+    d.shaft_tilt_Nm_per_rad = 1e14  # a rigid carrier, as the quasi-static model's
     seconds = 60.0  # two carrier revolutions at 2 rpm
     qs = simulate(c, seconds=seconds)
     expected = _phasors(qs.truth)
     r = respond(c, seconds)
     lines, mean = fit_lines(r.probe, r.t, _kin(c, r.t.size))
-    # carrier runout + sun weight + rotor bending at 1p; planet runout; transmission error
+    # carrier runout + sun weight at 1p; planet runout; transmission error
     for label in ("carrier_1p", "planet_runout", "mesh"):
         f, b = expected[label]
         scale = max(abs(f), abs(b))
@@ -101,6 +109,102 @@ def test_linear_limit_agrees_with_quasi_static(rated: SimCase) -> None:
     np.testing.assert_allclose(kg - 1, expected_kg - 1, rtol=0.02)
 
 
+def test_a_tilt_of_the_main_shaft_moves_the_sun_as_the_same_shift_by_runout(
+    rated: SimCase,
+) -> None:
+    """Floating sun, linear contacts: the sun cannot tell a carrier shift L φ at its
+    pins (the shaft tilted by the rotor moment) from a ring offset −L φ (runout).
+
+    Known answer: probe / (L φ) from bending = probe / (−a) from runout, both
+    backward 1p phasors, to 2 %. It fails if the tilt does not reach the pins,
+    acts with the wrong lever or sign, or if the probes ignore the carrier's
+    shift at the gear plane.
+    """
+    c = _quiet(rated)
+    for src in c.sources.values():
+        src.enabled = False
+    c.operating.rpm = 2.0
+    c.stage.support_N_per_m = 1.0  # floating: the sun support does not tell the frames apart
+    c.dynamic.planet_bearing_clearance_um = 0.0
+    c.dynamic.ring_mount_N_per_m = 1e12
+    seconds = 30.0
+    kin = _kin(c, round(seconds * 100))
+    bend = copy.deepcopy(c)
+    bend.sources["main_shaft_bending"].enabled = True
+    rb = respond(bend, seconds)
+    tilt = rb.stage.tilt_lever * (
+        rb.record.x[rb.grid.n_warm :, rb.stage.tilt]
+        + 1j * rb.record.x[rb.grid.n_warm :, rb.stage.tilt + 1]
+    )
+    shift, _ = fit_lines(tilt, rb.t, kin)
+    lines_b, _ = fit_lines(rb.probe, rb.t, kin)
+    run = copy.deepcopy(c)
+    run.sources["carrier_runout"].enabled = True
+    rr = respond(run, seconds)
+    lines_r, _ = fit_lines(rr.probe, rr.t, kin)
+    ro = run.sources["carrier_runout"]
+    a_b = ro.eccentricity_um * 1e-6 * np.exp(1j * math.radians(ro.angle_deg))  # type: ignore[attr-defined]
+    by_tilt = lines_b["carrier_1p"][1] / shift["carrier_1p"][1]
+    by_runout = lines_r["carrier_1p"][1] / (-a_b)
+    assert abs(shift["carrier_1p"][1]) > 1e-6  # the tilt does shift the pins (µm)
+    assert abs(by_tilt - by_runout) <= 0.02 * abs(by_runout)
+
+
+def test_a_stiffer_sun_support_shrinks_the_sun_float_lines(rated: SimCase) -> None:
+    """Causality: the main-shaft moment tilts the carrier, and the sun follows it
+    because it floats; holding it harder (support ×4) must shrink the sun's own
+    lines, and the probes (on the carrier) then see the carrier's shift, no
+    more. The old one-way ring offset, whose gain grew with the support, made
+    the 2p grow (5.96 → 9.73 µm) and a pinned sun move 1.4 mm."""
+    c = _quiet(rated, "main_shaft_bending", "gear_coupling_misalignment")
+    held = copy.deepcopy(c)
+    held.stage.support_N_per_m = 4 * c.stage.support_N_per_m
+    kin = _kin(c, round(2 * REV * 100))
+    sun, probe, shift = [], [], []
+    for case in (c, held):
+        r = respond(case, 2 * REV)
+        x = r.record.x[r.grid.n_warm :]
+        tilt = r.stage.tilt
+        pins = x[:, 0] + 1j * x[:, 1] + r.stage.tilt_lever * (x[:, tilt] + 1j * x[:, tilt + 1])
+        for out, u in ((sun, x[:, 6] + 1j * x[:, 7]), (probe, r.probe), (shift, pins)):
+            lines, _ = fit_lines(u, r.t, kin)
+            out.append({k: max(abs(f), abs(b)) for k, (f, b) in lines.items()})
+    for label in ("carrier_1p", "main_shaft_2p"):
+        assert sun[1][label] < 0.6 * sun[0][label], label
+        assert probe[1][label] < 1.05 * shift[1][label], label
+
+
+def test_the_coupling_2p_comes_from_its_misalignment_and_contact_pattern(
+    rated: SimCase,
+) -> None:
+    """Causality at the gear coupling: no misalignment, no 2p; a contact pattern
+    twice as sensitive to misalignment (less crowning) gives a larger 2p.
+
+    Measured (coupling alone, 2 revolutions, larger of F, B): 5.994 µm as
+    shipped, 3e-15 m aligned, 11.79 µm with the pattern's sensitivity
+    doubled. Friction is not asserted: in this model it makes a fixed-space
+    moment and odd shaft orders, not the 2p (doubled: 5.994 µm, unchanged;
+    docs/simulator.md).
+    """
+    c = _quiet(rated, "gear_coupling_misalignment")
+    kin = _kin(c, round(2 * REV * 100))
+
+    def two_p(case: SimCase) -> float:
+        r = respond(case, 2 * REV)
+        lines, _ = fit_lines(r.probe, r.t, kin)
+        return max(abs(lines["main_shaft_2p"][0]), abs(lines["main_shaft_2p"][1]))
+
+    base = two_p(c)
+    aligned = copy.deepcopy(c)
+    aligned.dynamic.coupling_misalignment_mrad = [0.0, 0.0]
+    aligned.dynamic.coupling_misalignment_mrad_per_kN = [0.0, 0.0]
+    sharper = copy.deepcopy(c)
+    sharper.dynamic.coupling_load_modulation_per_mrad *= 2
+    assert base > 1e-6
+    assert two_p(aligned) < 0.01 * base
+    assert two_p(sharper) > 1.2 * base
+
+
 def test_energy_balance_over_a_steady_stretch(rated: SimCase) -> None:
     """Work in (excitations, drive and load torques, weights) = damping + stored energy."""
     c = _quiet(rated)
@@ -109,8 +213,76 @@ def test_energy_balance_over_a_steady_stretch(rated: SimCase) -> None:
     d_energy = led[-1, 0] - led[0, 0]
     work_in = (led[-1, 1] - led[0, 1]) + (led[-1, 2] - led[0, 2])
     damping = led[-1, 3] - led[0, 3]
-    assert damping > 10.0  # J per revolution: the meshes and supports do dissipate
-    assert abs(work_in - damping - d_energy) <= 0.01 * damping
+    # J per revolution (measured: excitations +4.31, loads -4.17, damping 0.046,
+    # stored +0.10; the 59 J of damping the rectangular mesh cycle's jumps fed
+    # into the unresolved modes is gone with the sliced mesh)
+    excitation = led[-1, 2] - led[0, 2]
+    assert excitation > 0.3 and damping > 0.01
+    assert abs(work_in - damping - d_energy) <= 1e-3 * damping
+
+
+MAIN_LINES = ("carrier_1p", "main_shaft_2p", "planet_runout", "sun_1x", "mesh")
+
+
+def test_every_main_line_converges_between_dt_and_a_quarter_of_it(rated: SimCase) -> None:
+    """dt = 1.25 ms (20 steps per mesh period) against dt/4: every main line within 1 %.
+
+    With the rectangular (unsliced) mesh stiffness the probe signal moved by
+    0.95 µm rms between 1.25 ms and 43 µs steps; with the sliced helical mesh
+    by 0.025 µm (measured), so the bound 0.1 µm fails on the old kernel.
+    """
+    c = _quiet(rated)
+    fine = copy.deepcopy(c)
+    fine.dynamic.steps_per_mesh = 4 * c.dynamic.steps_per_mesh
+    coarse_r, fine_r = respond(c, 4 * REV), respond(fine, 4 * REV)
+    assert fine_r.grid.dt <= coarse_r.grid.dt / 3.5
+    kin = _kin(c, coarse_r.t.size)
+    coarse, _ = fit_lines(coarse_r.probe, coarse_r.t, kin)
+    ref, _ = fit_lines(fine_r.probe, fine_r.t, kin)
+    for label in MAIN_LINES:
+        scale = max(abs(ref[label][0]), abs(ref[label][1]))
+        err = max(abs(coarse[label][0] - ref[label][0]), abs(coarse[label][1] - ref[label][1]))
+        assert err <= 0.01 * scale, (label, err / scale)
+    rms = np.sqrt(np.mean(np.abs(coarse_r.probe - fine_r.probe) ** 2))
+    assert rms < 0.1e-6
+
+
+def test_light_load_is_bounded_and_its_contact_loss_counted(rated: SimCase) -> None:
+    """10 % torque: the teeth stay in contact, and the orbit does not depend on the step.
+
+    Before (Newton's unconverged iterate accepted): a 1.7 mm orbit with mesh
+    forces −213× their mean. Measured now: 117 µm at dt and at dt/8, the
+    smallest mesh force 988 N of a 19 kN mean. At 1 % torque the meshes
+    rattle through their backlash, and the truth counts it.
+    """
+    c = _quiet(rated)
+    c.operating.torque_kNm = 32.5
+    coarse = respond(c, 2.0)
+    fine_case = copy.deepcopy(c)
+    fine_case.dynamic.steps_per_mesh = 8 * c.dynamic.steps_per_mesh
+    fine = respond(fine_case, 2.0)
+    assert np.max(np.abs(coarse.probe - fine.probe)) < 1e-6
+    assert np.abs(coarse.probe).max() < 200e-6  # rated torque's orbit is ~60 µm + offset
+    assert coarse.record.mesh_force.min() > 0.0
+    assert coarse.record.contact_open_steps.sum() == 0
+    c.operating.torque_kNm = 3.25
+    sim = simulate_dynamic(c, seconds=3.0, truth=False)
+    loss = sim.truth["integration"]["contact_loss"]
+    # sun meshes lose contact (or flip to the back flank) for over a fifth of the time
+    for i in range(3):
+        m = loss[f"sun_mesh_{i}"]
+        assert m["open_fraction"] + m["back_flank_fraction"] > 0.2
+    assert loss["worst_mesh_time_s"] > 0.2 * 4.0  # of 4 s (3 s + 1 s warm-up)
+    assert sim.truth["integration"]["steps_subdivided"] > 0
+
+
+def test_a_step_newton_cannot_converge_raises_and_says_where(rated: SimCase) -> None:
+    """1 % torque: whole steps fail while the teeth rattle; without sub-steps that is an error."""
+    c = _quiet(rated)
+    c.operating.torque_kNm = 3.25
+    c.dynamic.max_step_halvings = 0
+    with pytest.raises(SimulationError, match=r"at step \d+ of \d+ \(t = -?[0-9.]+ s\).*Newton"):
+        respond(c, 3.0)
 
 
 def test_a_clearance_that_never_closes_changes_nothing(rated: SimCase) -> None:
@@ -251,3 +423,40 @@ def test_import_orbitsr_does_not_import_numba() -> None:
     code = "import sys, orbitsr, orbitsr.sim; print('numba' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.stdout.strip() == "False", out.stderr
+
+
+@pytest.mark.parametrize(("planets", "singles", "pairs"), [(3, 6, 7), (4, 9, 7), (5, 6, 10)])
+def test_lin_parker_modal_structure_on_the_mean_stiffness(
+    planets: int, singles: int, pairs: int
+) -> None:
+    """Lin & Parker (1999), equally spaced planets, 3(N + 3) coordinates: 6 rotational
+    modes (single), 6 translational pairs and 3 planet modes of multiplicity N − 3.
+
+    The carrier's tilt (two more coordinates, isotropic like a translation)
+    adds one translational pair. N = 3: 6 singles, 7 pairs; N = 4: the planet
+    modes are single (9, 7); N = 5: they are pairs (6, 10).
+    """
+    from orbitsr.sim.dynamic.assemble import assemble, natural_frequencies
+
+    psi = 2 * np.pi * np.arange(planets) / planets
+    zeros = np.zeros(planets)
+    stage = assemble(
+        teeth=(99, 39, 21), psi=psi, alpha=math.radians(20), module_n=0.01, helix_deg=7.5,
+        stiff={"sun_mesh": 1.0e9, "ring_mesh": 1.5e9, "bearing": 2.0e9, "support": 3.7e8,
+               "float_clearance": math.inf, "stop": 0.0},
+        spec=DynamicSpec(), torque_Nm=325e3, weights=(120.0, 170.0), te=(zeros, zeros),
+        stiffness_variation=0.0, planet_runout=zeros.astype(complex), pinhole=zeros,
+        gravity_on=False,
+    )  # fmt: skip
+    f = natural_frequencies(stage)
+    assert f.size == 3 * (planets + 3) + 2
+    groups: list[list[float]] = []
+    for value in f:
+        if groups and value - groups[-1][-1] <= 1e-6 * max(value, 1.0):
+            groups[-1].append(value)
+        else:
+            groups.append([value])
+    sizes = [len(g) for g in groups]
+    assert sizes.count(1) == singles
+    assert sizes.count(2) == pairs
+    assert sum(sizes) == f.size
