@@ -103,7 +103,13 @@ def test_trends_and_window_reading(runs):
     result = batch(paths, window_s=60.0, workers=1)
     trends = result.trends()
     assert set(trends["run"]) == set(paths)
-    assert {"component", "amplitude_m", "phase_rad", "start_s", "rpm"} <= set(trends.columns)
+    named = {"forward_amplitude_m", "backward_amplitude_m", "larger_whirl", "larger_amplitude_m"}
+    assert {"component", "start_s", "rpm", *named} <= set(trends.columns)
+    # issue 27: the CSV's amplitude was the forward whirl (nm) beside the terminal's 53 µm
+    one_p = trends[trends.component == "carrier_1p"]
+    assert (one_p.larger_whirl == "backward").all()
+    assert (one_p.larger_amplitude_m == one_p.backward_amplitude_m).all()
+    assert (one_p.larger_amplitude_m > 100 * one_p.forward_amplitude_m).all()
     assert ",22.1," in trends.to_csv(index=False)  # not 22.099999999999998
     window = open_run(paths[0], window=(6000, 12000))
     assert window.n_samples == 6000

@@ -212,10 +212,17 @@ class BatchResult:
         return [r for r in self.rows if r.get("error")]
 
     def trends(self) -> pd.DataFrame:
-        """One row per (task, component): amplitude and phase against time, load, speed."""
+        """One row per (task, component): both whirls against time, load, speed, torque.
+
+        Each whirl is named (``forward_amplitude_m``, ``backward_amplitude_m``,
+        ...) and ``larger_whirl`` / ``larger_amplitude_m`` give the one the
+        terminal and the report show: a carrier 1p is a backward whirl, and its
+        forward amplitude alone (a few nm) would read as if the line were gone.
+        """
         out = []
         for r in self.rows:
             for comp, c in (r.get("components") or {}).items():
+                fwd, bwd = c["amplitude_m"], c["backward_amplitude_m"]
                 out.append(
                     {
                         "run": r["run"],
@@ -224,8 +231,16 @@ class BatchResult:
                         "test_case": r.get("test_case"),
                         "non_torque_load_kN": r.get("non_torque_load_kN"),
                         "rpm": r.get("rpm"),
+                        "torque_Nm": r.get("torque_Nm"),
                         "component": comp,
-                        **c,
+                        "frequency_hz": c["frequency_hz"],
+                        "larger_whirl": "backward" if bwd > fwd else "forward",
+                        "larger_amplitude_m": max(fwd, bwd),
+                        "forward_amplitude_m": fwd,
+                        "forward_amplitude_se_m": c["amplitude_se_m"],
+                        "forward_phase_rad": c["phase_rad"],
+                        "backward_amplitude_m": bwd,
+                        "backward_phase_rad": c["backward_phase_rad"],
                     }
                 )
         return pd.DataFrame(out)

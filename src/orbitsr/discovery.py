@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from orbitsr.display import parameter_unit
 from orbitsr.exceptions import DiscoverError
 from orbitsr.io.jsonout import dump_json
 from orbitsr.kinematics import Kinematics, alias_hz
@@ -225,6 +226,8 @@ class Discovery:
             "analytic": {
                 "parameters": a.parameters,
                 "standard_errors": a.standard_errors,
+                # SI unit of each parameter and of its standard error (the same)
+                "units": {k: parameter_unit(k) for k in a.parameters},
                 "whirl": a.whirl,
                 "r2": a.r2,
                 "matched": a.matched,

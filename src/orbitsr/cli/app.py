@@ -181,7 +181,10 @@ class _Group(click.Group):
 
 
 def _console() -> Console:
-    return Console(highlight=False, soft_wrap=True)
+    # stdout that a closed pipe (`| head -1`) cannot stop: the command still writes its files
+    from orbitsr.cli.output import stdout
+
+    return Console(file=stdout, highlight=False, soft_wrap=True)  # type: ignore[arg-type]
 
 
 def _write_json(path: Path, payload: dict[str, Any]) -> None:

@@ -20,6 +20,7 @@ from orbitsr.cli.app import (
     main,
 )
 from orbitsr.cli.tables import fit, name_width
+from orbitsr.display import ABSENT, PAPER_TERMS, angle, length, whirl_label
 from orbitsr.exceptions import OrbitsrError
 from orbitsr.io import open_run, run_length
 
@@ -123,32 +124,19 @@ def _render_discovery(result: Any) -> None:
     )
 
     paper = Table(title="against the paper's Eqs. 4-5, fitted on the data", title_justify="left")
-    paper.add_column("term", no_wrap=True)
-    for col in ("", "µm", "± µm", "", "rad", "± rad"):
-        paper.add_column(col, justify="right" if col else "left", no_wrap=True)
-    paper.add_column("whirl", no_wrap=True)
-    for amp, ph, comp in (
-        ("E_C", "theta_C", "carrier_1p"),
-        ("E_M", "theta_M", "main_shaft_2p"),
-        ("E_S", "theta_S", "sun_2p"),
-    ):
-        if p.get(amp) is None:
-            paper.add_row(comp, amp, "-", "-", ph, "-", "-", "not found")
-            continue
+    for col in ("term", "amplitude E", "phase θ", "whirl"):
+        paper.add_column(col, justify="right" if col[0] in "ap" else "left", no_wrap=True)
+    for amp, ph, comp in PAPER_TERMS:
         paper.add_row(
-            comp,
-            amp,
-            f"{p[amp] * 1e6:.3f}",
-            f"{se[amp] * 1e6:.3f}",
-            ph,
-            f"{p[ph]:+.3f}",
-            f"{se[ph]:.4f}",
-            a["whirl"].get(comp, "") if comp not in a["missing"] else "absent",
+            f"{comp} ({amp})",
+            length(p.get(amp), se.get(amp)),
+            angle(p.get(ph), se.get(ph)),
+            whirl_label(a, comp),
         )
     con.print(fit(paper, con))
     if a["missing"]:
         con.print(
-            "absent: not in the discovered model; Eqs. 4-5 fitted with it all the same "
+            f"{ABSENT}: not in the discovered model; Eqs. 4-5 fitted with it all the same "
             "(a forward circle)"
         )
     if p.get("E_C") is not None:

@@ -1,17 +1,23 @@
-"""Terminal tables that keep component names whole, at 80 columns and on a pipe.
+"""Terminal tables that keep names and numbers whole, at 80 columns and on a pipe.
 
-Rich shrinks a table wider than the terminal by cutting cells (``carri…``);
-here a table that would not fit first loses its vertical rules (two columns
-fewer per column), and name columns are given the width of their longest
+Rich shrinks a table wider than the terminal by cutting cells (``carri…``,
+``-0.9…``, ``9.51e-…``); here a table that would not fit first loses its
+vertical rules (two columns fewer per column), and, if it is still too wide,
+is split into several tables side by side in reading order: each repeats the
+first (name) column and takes as many of the other columns as fit, with a
+note saying it continues. Name columns are given the width of their longest
 name so a name may move to the next line but is never cut.
 """
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 from collections.abc import Iterable
+from typing import Any
 
 from rich import box
-from rich.console import Console
+from rich.console import Console, Group
 from rich.measure import Measurement
 from rich.table import Table
 
@@ -30,9 +36,45 @@ def too_wide(table: Table, console: Console) -> bool:
     return Measurement.get(console, unlimited, table).maximum > console.width
 
 
-def fit(table: Table, console: Console) -> Table:
-    """``table``, drawn without vertical rules if it is wider than ``console``."""
-    if too_wide(table, console):
-        table.box = box.SIMPLE_HEAD
-        table.pad_edge = False
-    return table
+def _part(table: Table, columns: list[int], title: Any) -> Table:
+    """A copy of ``table`` with only ``columns`` (indices) and ``title``."""
+    part = copy.copy(table)
+    part.columns = [
+        dataclasses.replace(table.columns[k], _index=j, _cells=list(table.columns[k]._cells))
+        for j, k in enumerate(columns)
+    ]
+    part.rows = list(table.rows)
+    part.title = title
+    return part
+
+
+def fit(table: Table, console: Console) -> Table | Group:
+    """``table`` as it is if it fits ``console``; else without vertical rules; else split.
+
+    The split keeps column 0 (the row's name) in every part and never cuts a
+    cell: a column that fits on no part with the name is given a part of its own.
+    """
+    if not too_wide(table, console):
+        return table
+    table.box = box.SIMPLE_HEAD
+    table.pad_edge = False
+    if not too_wide(table, console) or len(table.columns) <= 2:
+        return table
+    parts: list[list[int]] = []
+    current = [0]
+    for k in range(1, len(table.columns)):
+        trial = _part(table, [*current, k], None)
+        if len(current) > 1 and too_wide(trial, console):
+            parts.append(current)
+            current = [0, k]
+        else:
+            current.append(k)
+    parts.append(current)
+    tables = []
+    for n, cols in enumerate(parts):
+        if n == 0:
+            title = table.title
+        else:
+            title = f"(continued, {n + 1} of {len(parts)}: columns that did not fit beside)"
+        tables.append(_part(table, cols, title))
+    return Group(*tables)

@@ -13,7 +13,6 @@ from __future__ import annotations
 import hashlib
 import html as html_text
 import importlib.metadata
-import math
 import os
 import re
 import sys
@@ -27,6 +26,7 @@ from markupsafe import Markup
 from orbitsr import __version__
 from orbitsr.comparison import Comparison
 from orbitsr.discovery import Discovery
+from orbitsr.display import percent_change
 from orbitsr.io import write_text_atomic
 from orbitsr.loadshare import LoadShare
 from orbitsr.report.sections import SECTIONS, ReportInputs, Section, section
@@ -53,6 +53,16 @@ _PART_NAMES = {
     "batch": "batch",
     "laws": "laws",
 }
+# The section that answers each page's question: it comes first, and its context's
+# "headline" (the answer with its numbers and units) is the page's title. Pages not
+# listed keep the registry's order and the title "orbitsr <kind>: <run>".
+_ANSWER = {
+    "report": "summary",
+    "discover": "summary",
+    "compare": "compare",
+    "loadshare": "loadshare",
+    "batch": "batch",
+}
 # Reports in the order the index lists them; other HTML files follow by name.
 _ORDER = ("report", "discover", "gap", "loadshare", "compare", "batch", "laws")
 _INDEX_MARK = '<meta name="orbitsr-index" content="1">'
@@ -69,15 +79,8 @@ def _environment() -> Environment:
     )
     env.filters["um"] = lambda x: "–" if x is None else f"{x * 1e6:.3f}"
     env.filters["g4"] = lambda x: "–" if x is None else f"{x:.4g}"
-    env.filters["pct"] = _percent
+    env.filters["pct"] = percent_change
     return env
-
-
-def _percent(change: float | None) -> str:
-    """+12 %, 0 % (rounded first, so never "-0 %"), or n/a where the baseline lacks the line."""
-    if change is None or not math.isfinite(change):
-        return "n/a"
-    return f"{round(change):+d} %" if round(change) else "0 %"
 
 
 def _sha256(path: str) -> str | None:
@@ -128,14 +131,20 @@ def render_report(inputs: ReportInputs, kind: str = "report") -> str:
     """The report's HTML text; ``kind`` (its file name) is recorded for the index."""
     env = _environment()
     rendered = []
+    answer = _ANSWER.get(kind)
+    headline = None
     for s in SECTIONS:
         ctx = s.build(inputs)
         if ctx is None:
             continue
         body = env.get_template(s.template).render(**ctx)
         rendered.append({"name": s.name, "title": s.title, "body": Markup(body)})
+        if s.name == answer:
+            headline = ctx.get("headline")
+    # the page's answer first, the evidence after in the registry's order
+    rendered.sort(key=lambda r: r["name"] != answer)
     css = Markup(env.get_template("report.css").render())
-    title = f"orbitsr {kind}: {Path(inputs.run.name).name}"
+    title = headline or f"orbitsr {kind}: {Path(inputs.run.name).name}"
     if inputs.gap is not None and inputs.gap.pairs:
         pair = inputs.gap.pairs[0]
         title = (

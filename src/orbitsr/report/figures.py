@@ -52,6 +52,21 @@ def _pool(freq: np.ndarray, amp: np.ndarray, lo: float, hi: float, n: int = 1500
     return fa[rows, idx], aa[rows, idx]
 
 
+def _legend_outside(ax: Any, **kwargs: Any) -> Any:
+    """The legend to the right of the axes, never on the data (the layout makes room)."""
+    legend = ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, **kwargs)
+    return legend
+
+
+def _tag_axes(fig: Any, name: str) -> None:
+    """Give every axes of ``fig`` an id (``axes-<name>-<k>``) and its legend one
+    (``legend-<name>-<k>``): the browser tests check that no legend covers a plotting area."""
+    for k, ax in enumerate(fig.axes):
+        ax.patch.set_gid(ax.patch.get_gid() or f"axes-{name}-{k}")
+        if ax.get_legend() is not None:
+            ax.get_legend().set_gid(f"legend-{name}-{k}")
+
+
 def _renderer(fig: Any) -> Any:
     """Settle the constrained layout, then freeze it, and return a renderer.
 
@@ -143,7 +158,7 @@ def _headroom(ax: Any, a: np.ndarray) -> None:
     """The panel's own amplitude scale, with room above the tallest peak for labels."""
     top = float(np.nanmax(a)) if a.size and np.isfinite(a).any() else 0.0
     top = top if top > 0 else 1.0
-    ax.set_ylim(-0.04 * top, 1.7 * top)
+    ax.set_ylim(0.0, 1.7 * top)  # an amplitude: no negative ticks
 
 
 def spectra_panels(s: Spectra, scale: float) -> str:
@@ -226,7 +241,8 @@ def orbit_plane(t, y, z, y_model, z_model, revolutions_s: float) -> str:
     ax.set_xlabel("sun Y, horizontal (µm)")
     ax.set_ylabel("sun Z, vertical (µm)")
     ax.set_title(f"orbit, first {revolutions_s:.0f} s")
-    ax.legend(loc="upper right", fontsize=8)
+    _legend_outside(ax, fontsize=8, markerscale=4)
+    _tag_axes(fig, "orbit")
     return svg(fig)
 
 
@@ -250,8 +266,9 @@ def time_series(t, y, z, y_model, z_model, seconds: float, r2: tuple[float, floa
         measured.set_gid(f"series-measured-{name}")
         ax.set_ylabel(f"sun {name} (µm)")
         ax.set_title(f"sun {name}: R² = {q:.4f}")
-        ax.legend(loc="upper right", fontsize=8, ncols=2)
+        _legend_outside(ax, fontsize=8)
     axes[-1].set_xlabel("time (s)")
+    _tag_axes(fig, "series")
     return svg(fig)
 
 
@@ -293,8 +310,9 @@ def component_panels(
         ax.set_xlim(t[sl][0], t[sl][-1])
         ax.set_title(f"{comp}, {f:.4g} Hz: first {shown:.3g} s", loc="left", fontsize=9)
         ax.set_ylabel("Z (µm)")
-        ax.legend(loc="upper right", fontsize=7, ncols=2)
+        _legend_outside(ax, fontsize=7)
     axes[-1].set_xlabel("time (s)")
+    _tag_axes(fig, "components")
     return svg(fig)
 
 
@@ -349,7 +367,8 @@ def pareto_plot(rows: list[dict[str, Any]], selected: int, best: int, paper: int
     ax.set_xlabel("complexity (PySR node count)")
     ax.set_ylabel("loss, MSE per channel (m²)")
     ax.set_title("Pareto front")
-    ax.legend(fontsize=8)
+    _legend_outside(ax, fontsize=8)
+    _tag_axes(fig, "pareto")
     return svg(fig)
 
 
@@ -377,7 +396,8 @@ def kgamma_lines(t: np.ndarray, planet: np.ndarray, names: list[str], seconds: f
     ax.set_xlabel("time (s)")
     ax.set_ylabel("Kγ (planet / mean planet)")
     ax.set_title("planet load share")
-    ax.legend(fontsize=8, ncols=len(names))
+    _legend_outside(ax, fontsize=8)
+    _tag_axes(fig, "kgamma")
     return svg(fig)
 
 
@@ -395,7 +415,8 @@ def pin_distribution(dist: np.ndarray, planets: list[str], rows: list[str], unit
     )
     ax.set_ylabel(f"mean gauge load ({units})")
     ax.set_title("axial pin-load distribution (upwind row first)")
-    ax.legend(fontsize=8, ncols=n_p)
+    _legend_outside(ax, fontsize=8)
+    _tag_axes(fig, "pins")
     return svg(fig)
 
 
@@ -477,26 +498,29 @@ def heldout_orbits(pair: Any, corrected: np.ndarray, revolutions: float = 2.0) -
     return svg(fig)
 
 
-def trend_lines(trends: Any) -> str:
-    """Each component's amplitude (larger whirl) against window start, one line per run."""
+def trend_lines(trends: Any, axis: tuple[str, str, str, float]) -> str:
+    """Each component's amplitude (larger whirl) against the operating point that varies.
+
+    ``axis`` is (column of ``trends``, name, unit, factor to that unit), from
+    :func:`orbitsr.report.sections.trend_axis`: the non-torque load, speed or
+    torque when the runs differ in it, the window start when they do not. Every
+    window is a dot; the line joins the medians at each point.
+    """
+    column, name, unit, factor = axis
     fig = figure(9.0, 3.4)
     ax = fig.subplots()
-    amp = np.maximum(trends["amplitude_m"], trends["backward_amplitude_m"]) * UM
-    for (run, comp), sub in trends.assign(a=amp).groupby(["run", "component"], sort=False):
-        ax.plot(
-            sub["start_s"],
-            sub["a"],
-            "o-",
-            ms=3,
-            lw=1,
-            color=color(comp),
-            label=f"{comp}" if run == trends["run"].iloc[0] else None,
-        )
+    data = trends.assign(x=(trends[column] * factor).round(6), a=trends["larger_amplitude_m"] * UM)
+    for comp, sub in data.groupby("component", sort=False):
+        c = color(comp)
+        ax.plot(sub["x"], sub["a"], "o", ms=3, color=c, alpha=0.6)
+        median = sub.groupby("x")["a"].median()
+        ax.plot(median.index, median.to_numpy(), "-", lw=1.2, color=c, label=comp)
     ax.set_yscale("log")
-    ax.set_xlabel("window start (s)")
-    ax.set_ylabel("amplitude (µm)")
-    ax.set_title("component amplitude over time")
-    ax.legend(fontsize=7, ncols=4)
+    ax.set_xlabel(f"{name} ({unit})")
+    ax.set_ylabel("amplitude, larger whirl (µm)")
+    ax.set_title(f"component amplitude against {name}")
+    _legend_outside(ax, fontsize=7)
+    _tag_axes(fig, "trend")
     return svg(fig)
 
 
@@ -512,7 +536,8 @@ def compare_bars(labels: list[str], components: list[str], amps: np.ndarray) -> 
     ax.set_xticks(x + 0.4 - width / 2, components, rotation=20, fontsize=8)
     ax.set_ylabel("amplitude (µm)")
     ax.set_title("components by test case")
-    ax.legend(fontsize=8)
+    _legend_outside(ax, fontsize=8)
+    _tag_axes(fig, "compare")
     return svg(fig)
 
 

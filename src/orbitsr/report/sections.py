@@ -8,6 +8,7 @@ else changes.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,6 +18,16 @@ import numpy as np
 
 from orbitsr.comparison import Comparison
 from orbitsr.discovery import Discovery
+from orbitsr.display import (
+    ABSENT,
+    PAPER_TERMS,
+    angle,
+    length,
+    percent_change,
+    quantity,
+    ratio,
+    whirl_label,
+)
 from orbitsr.kinematics import Kinematics
 from orbitsr.loadshare import LoadShare
 from orbitsr.pareto import complexity, sympy_channels
@@ -116,10 +127,6 @@ def _names(terms: Any) -> list[str]:
     return [line_key(t) for t in terms]
 
 
-def _um(x: float | None) -> str:
-    return "–" if x is None else f"{x * 1e6:.3f}"
-
-
 @section("summary", "Summary")
 def _summary(inp: ReportInputs) -> dict[str, Any] | None:
     d = inp.discovery
@@ -129,28 +136,28 @@ def _summary(inp: ReportInputs) -> dict[str, Any] | None:
     z, y = sympy_channels(d.selected, d.kinematics)
     a = doc["analytic"]
     p, se = a["parameters"], a["standard_errors"]
-    rows = []
-    for amp, ph, comp in (
-        ("E_C", "theta_C", "carrier_1p"),
-        ("E_M", "theta_M", "main_shaft_2p"),
-        ("E_S", "theta_S", "sun_2p"),
-    ):
-        rows.append(
-            {
-                "component": comp,
-                "color": color(comp),
-                "amp": amp,
-                "phase": ph,
-                "value": _um(p.get(amp)),
-                "se": _um(se.get(amp)),
-                "phase_value": "–" if p.get(ph) is None else f"{p[ph]:+.4f}",
-                "phase_se": "–" if se.get(ph) is None else f"{se[ph]:.4f}",
-                "whirl": a["whirl"].get(comp, "not found"),
-            }
-        )
+    rows = [
+        {
+            "component": comp,
+            "color": color(comp),
+            "amp": amp,
+            "phase": ph,
+            "amplitude": length(p.get(amp), se.get(amp)),
+            "phase_text": angle(p.get(ph), se.get(ph)),
+            "whirl": whirl_label(a, comp),
+        }
+        for amp, ph, comp in PAPER_TERMS
+    ]
     alpha = inp.run.gearbox.pressure_angle_deg
     e_c = p.get("E_C")
+    found = ", ".join(
+        f"{amp} = {length(p.get(amp), se.get(amp))}"
+        for amp, _, comp in PAPER_TERMS
+        if whirl_label(a, comp) != ABSENT
+    )
     return {
+        "headline": f"Sun orbit of {Path(doc['run']).name}: R² = {doc['r2']:.4f} with "
+        f"{len(doc['terms'])} terms; Eqs. 4–5: {found or 'no paper term found'}",
         "doc": doc,
         # E_C (Eqs. 4-5 write E_C cos α) reads larger than carrier_1p's amplitude: say why
         "e_c_note": None
@@ -277,13 +284,26 @@ def _ablation(inp: ReportInputs) -> dict[str, Any] | None:
     doc = d.to_dict()
     names = _names(d.selected.terms)
     terms = [
-        {**t, "component": names[k], "color": color(t["component"])}
+        {
+            **t,
+            "component": names[k],
+            "color": color(t["component"]),
+            "forward": length(t["amplitude_m"], t["amplitude_se_m"]),
+            "phase": angle(t["phase_rad"], t["phase_se_rad"]),
+            "backward": length(t["backward_amplitude_m"], t.get("backward_amplitude_se_m")),
+        }
         for k, t in enumerate(doc["terms"])
+    ]
+    a = doc["analytic"]
+    parameters = [
+        {"name": k, "text": quantity(v, a["standard_errors"].get(k), a["units"][k])}
+        for k, v in a["parameters"].items()
     ]
     return {
         "figure": figures.ablation_bars(terms),
         "terms": terms,
-        "analytic": doc["analytic"],
+        "analytic": a,
+        "parameters": parameters,
     }
 
 
@@ -293,7 +313,12 @@ def _loadshare(inp: ReportInputs) -> dict[str, Any] | None:
     if ls is None:
         return None
     doc = ls.to_dict()
+    worst = doc["worst_planet"]
+    k = doc["kgamma_planet"][worst]
     return {
+        "headline": f"Planet load share of {Path(doc['run']).name}: planet {worst} carries "
+        f"the most, Kγ = {k['mean']:.3f} on average ({ratio(k['mean'] - 1.0)} against an "
+        f"equal share), up to {k['max']:.3f}",
         "doc": doc,
         "kgamma": figures.kgamma_lines(
             inp.run.time, ls.planet, ls.planets, min(120.0, inp.run.duration_s)
@@ -312,7 +337,29 @@ def _compare(inp: ReportInputs) -> dict[str, Any] | None:
     amps = np.array(
         [[r["components"][k]["amplitude_m"] for k in c.components] for r in doc["runs"]]
     )
+    base = next(r for r in doc["runs"] if r["run"] == doc["baseline"])
+    # the largest change in µm (a 385 % change of a 0.5 µm harmonic is not the news)
+    changes = [
+        (abs(r["components"][k]["amplitude_m"] - base["components"][k]["amplitude_m"]), k, r)
+        for r in doc["runs"]
+        if r is not base
+        for k in c.components
+        if r["components"][k]["pct_change"] is not None
+        and math.isfinite(r["components"][k]["pct_change"])
+    ]
+    if changes:
+        _, comp, most = max(changes, key=lambda x: x[0])
+        a0 = base["components"][comp]["amplitude_m"]
+        a1 = most["components"][comp]
+        pct = percent_change(a1["pct_change"])
+        headline = (
+            f"Table 2 against {base['label']}: {comp} changes most, "
+            f"{a0 * 1e6:.2f} → {a1['amplitude_m'] * 1e6:.2f} µm ({pct}) in {most['label']}"
+        )
+    else:
+        headline = f"Table 2 against {base['label']}: no component found in both"
     return {
+        "headline": headline,
         "figure": figures.compare_bars(labels, c.components, amps),
         "doc": doc,
         "components": c.components,
@@ -344,14 +391,92 @@ def _gap(inp: ReportInputs) -> dict[str, Any] | None:
     }
 
 
+# operating variables a batch's trends are drawn against, the first that varies:
+# (trends column, name, unit, factor from the column's unit)
+TREND_AXES = (
+    ("non_torque_load_kN", "non-torque load", "kN", 1.0),
+    ("rpm", "speed", "rpm", 1.0),
+    ("torque_Nm", "torque", "kN·m", 1e-3),
+)
+TIME_AXIS = ("start_s", "window start", "s", 1.0)
+MAX_TREND_COLUMNS = 8
+
+
+def trend_axis(trends: Any) -> tuple[str, str, str, float]:
+    """The operating variable that varies across the batch's rows, or the window start."""
+    for axis in TREND_AXES:
+        column = axis[0]
+        known = column in trends and trends[column].notna().all()
+        if known and trends[column].round(6).nunique() > 1:
+            return axis
+    return TIME_AXIS
+
+
+def _trend_rows(trends: Any, axis: tuple[str, str, str, float]) -> dict[str, Any]:
+    """Each component's amplitude (larger whirl, median of its windows) at each point."""
+    column, _, _, factor = axis
+    x = (trends[column] * factor).round(6)
+    points = sorted(set(x))
+    table = trends.assign(x=x, a=trends["larger_amplitude_m"])
+    rows = []
+    for comp, sub in table.groupby("component", sort=False):
+        at = sub.groupby("x")["a"].median()
+        rows.append(
+            {
+                "component": comp,
+                "color": color(comp),
+                "whirl": sub["larger_whirl"].mode().iloc[0],
+                "at": {p: at.get(p) for p in points},
+                "low": float(at.min()),
+                "high": float(at.max()),
+                "n_points": len(at),
+            }
+        )
+    # a long run in many windows: its first, middle and last point, not a column per window
+    shown = (
+        points
+        if len(points) <= MAX_TREND_COLUMNS
+        else [points[0], points[len(points) // 2], points[-1]]
+    )
+    return {"points": points, "shown": shown, "rows": rows}
+
+
 @section("batch", "Trends across runs and windows")
 def _batch(inp: ReportInputs) -> dict[str, Any] | None:
     if inp.batch is None:
         return None
     trends = inp.batch.trends()
+    doc = inp.batch.to_dict()
+    good = [r for r in doc["rows"] if not r.get("error")]
+    n_runs = len({r["run"] for r in good})
+    if not len(trends):
+        return {
+            "headline": f"Trends across {n_runs} runs: no component found",
+            "doc": doc,
+            "figure": "",
+            "axis": None,
+            "table": None,
+            "failures": inp.batch.failures,
+        }
+    axis = trend_axis(trends)
+    table = _trend_rows(trends, axis)
+    _, name, unit, _ = axis
+    shared = [r for r in table["rows"] if r["n_points"] == len(table["points"])]
+    # the component whose amplitude moves most in µm over the points
+    top = max(shared or table["rows"], key=lambda r: r["high"] - r["low"])
+    lo, hi = table["points"][0], table["points"][-1]
+    signed = "+g" if lo < 0 else "g"
+    headline = (
+        f"Trends across {n_runs} runs ({len(good)} windows) against {name}: "
+        f"{top['component']} varies most, {top['low'] * 1e6:.2f} to {top['high'] * 1e6:.2f} µm "
+        f"over {lo:{signed}} to {hi:{signed}} {unit}"
+    )
     return {
-        "doc": inp.batch.to_dict(),
-        "figure": figures.trend_lines(trends) if len(trends) else "",
+        "headline": headline,
+        "doc": doc,
+        "figure": figures.trend_lines(trends, axis),
+        "axis": {"name": name, "unit": unit},
+        "table": table,
         "failures": inp.batch.failures,
     }
 
