@@ -94,7 +94,7 @@ def table2() -> None:
             print(
                 f"           4p {change(got, 'main_shaft_4p'):+.0f} %, "
                 f"6p {change(got, 'main_shaft_6p'):+.0f} %, "
-                f"sun_1x {change(got, 'sun_1x'):+.1f} %"
+                f"sun_runout {change(got, 'sun_runout'):+.1f} %"
             )
 
 

@@ -176,8 +176,8 @@ def test_sun_spline_lines_are_where_its_kinematics_put_them(rated: SimCase) -> N
     lines, _ = fit_lines(r.probe, r.t, _kin(c, r.t.size))
     amp = {k: max(abs(f), abs(b)) for k, (f, b) in lines.items()}
     top2 = sorted(amp, key=amp.__getitem__)[-2:]
-    assert set(top2) == {"carrier_1p", "sun_1x"}
-    assert amp["sun_2p"] < 0.05 * amp["sun_1x"]
+    assert set(top2) == {"carrier_1p", "sun_runout"}
+    assert amp["sun_2p"] < 0.05 * amp["sun_runout"]
 
 
 def test_a_changing_speed_costs_the_drive_the_inertia_torque(rated: SimCase) -> None:

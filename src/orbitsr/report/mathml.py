@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import html
+
 import sympy as sp
 from markupsafe import Markup
 
@@ -10,6 +12,34 @@ __all__ = ["mathml", "paper_equations"]
 
 def _round(expr: sp.Expr, digits: int) -> sp.Expr:
     return expr.xreplace({f: sp.Float(f, digits) for f in expr.atoms(sp.Float)})
+
+
+def _names(expr: sp.Expr) -> tuple[sp.Expr, dict[str, str]]:
+    """``expr`` with each variable sympy would misread replaced by a placeholder.
+
+    sympy prints ``a_b`` as a with subscript b, right for ``theta_C``, wrong for
+    ``non_torque_load_kN`` ("non" with the subscript "torque_load_kN") or
+    ``rpm2``; such a name is written whole, upright (placeholder -> MathML).
+    """
+    out: dict[str, str] = {}
+    swap = {}
+    for k, sym in enumerate(sorted(expr.free_symbols, key=str)):
+        name = str(sym)
+        head, _, sub = name.partition("_")
+        subscripted = sub and "_" not in sub and len(head) <= 5 and head.isalpha()
+        if subscripted or (name.isalpha() and len(name) <= 5):
+            continue
+        token = "Zorbitsrname" + "abcdefghijklmnopqrstuvwxyz"[k % 26] * (1 + k // 26)
+        swap[sym] = sp.Symbol(token, **sym.assumptions0)
+        out[f"<mi>{token}</mi>"] = f'<mi mathvariant="normal">{html.escape(name)}</mi>'
+    return (expr.xreplace(swap) if swap else expr), out
+
+
+def _print(expr: sp.Expr, names: dict[str, str]) -> str:
+    text = sp.mathml(expr, printer="presentation")
+    for token, whole in names.items():
+        text = text.replace(token, whole)
+    return text
 
 
 def _inline(body: str) -> str:
@@ -23,13 +53,14 @@ def mathml(lhs: str, expr: sp.Expr, *, scale: float = 1.0, digits: int = 4) -> M
     ``<math>`` is wider than the page; separate elements (``= a``, ``+ b``,
     ``− c``) break between terms like words. ``scale`` multiplies the expression.
     """
+    expr, names = _names(sp.sympify(expr))
     expanded = _round(sp.expand(expr * scale), digits)
     head = sp.mathml(sp.Symbol(lhs), printer="presentation")
     parts = []
     terms = expanded.as_ordered_terms() if isinstance(expanded, sp.Add) else [expanded]
     for k, term in enumerate(terms):  # the order sympy prints them in
         negative = term.could_extract_minus_sign()
-        body = sp.mathml(-term if negative else term, printer="presentation")
+        body = _print(-term if negative else term, names)
         sign = "−" if negative else ("+" if k else "")
         prefix = f"{head}<mo>=</mo>" if k == 0 else ""
         parts.append(_inline(f"{prefix}{f'<mo>{sign}</mo>' if sign else ''}{body}"))

@@ -227,7 +227,7 @@ class SunRunout(ErrorSource):
         exc.probe += self._e0() * np.exp(1j * ctx.kin.angle("sun_rel_carrier"))
 
     def components(self, ctx: Context) -> list[Component]:
-        return [Component(self.name, "sun_1x", "sun_rel_carrier", 1, self._e0(), 0j)]
+        return [Component(self.name, "sun_runout", "sun_rel_carrier", 1, self._e0(), 0j)]
 
 
 @dataclass

@@ -34,8 +34,8 @@ LINES: tuple[tuple[str, int, str], ...] = (
     ("carrier", 5, "main_shaft_5p"),
     ("carrier", 6, "main_shaft_6p"),
     ("planet_rel_carrier", 1, "planet_runout"),
-    ("sun_rel_carrier", 1, "sun_1x"),
-    ("sun_rel_carrier", 2, "sun_rel_carrier_2x"),
+    ("sun_rel_carrier", 1, "sun_runout"),
+    ("sun_rel_carrier", 2, "sun_runout_2x"),
     ("sun", 2, "sun_2p"),
     ("mesh", 1, "mesh"),
 )
@@ -181,7 +181,7 @@ def truth_of(case: Case, resp: Response, kin: Kinematics, *, switch: bool) -> di
     sr = case.sources.get("sun_runout")
     if sr is not None and sr.enabled:
         e = sr.eccentricity_um * 1e-6 * np.exp(1j * math.radians(sr.angle_deg))  # type: ignore[attr-defined]
-        comps.append(_component("sun_runout", "sun_1x", "sun_rel_carrier", 1, (e, 0j), kin))
+        comps.append(_component("sun_runout", "sun_runout", "sun_rel_carrier", 1, (e, 0j), kin))
     out["components"] = comps
     out["components_method"] = (
         f"full minus switched-off, least-squares phasors on the first {seconds:.4g} s "
