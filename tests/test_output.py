@@ -136,9 +136,7 @@ def test_the_discover_title_names_eqs_4_5_with_their_values(pages):
             assert got, (amp, title)
             # the number shown is the JSON's value in µm, to the digits its SE warrants
             assert float(got.group(1)) == pytest.approx(a["parameters"][amp] * 1e6, abs=1e-3)
-            assert float(got.group(2)) == pytest.approx(
-                a["standard_errors"][amp] * 1e6, rel=0.05
-            )
+            assert float(got.group(2)) == pytest.approx(a["standard_errors"][amp] * 1e6, rel=0.05)
 
 
 def test_the_loadshare_title_names_the_worst_planet_and_its_share(pages):
@@ -228,9 +226,7 @@ def drawn(monkeypatch):
     return kept
 
 
-def test_no_legend_covers_a_plotting_area_and_no_amplitude_axis_goes_negative(
-    drawn, tmp_path
-):
+def test_no_legend_covers_a_plotting_area_and_no_amplitude_axis_goes_negative(drawn, tmp_path):
     run = open_run(RATED)
     found = discover(run)
     write_report(tmp_path, run, discovery=found, loadshare=load_share(run), name="report")
@@ -377,7 +373,8 @@ def test_a_missing_paper_term_is_absent_in_the_terminal_and_the_html(tmp_path):
     page = (tmp_path / "discover.html").read_text()
     summary = page[page.index('<section id="summary">') : page.index('<section id="kinematics">')]
     assert "not found" not in summary and "not found" not in got.stdout
-    assert re.search(r"sun_2p</td>\s*<td class=\"l\">E_S</td>.*?<td class=\"l\">absent</td>", summary)
+    row = r"sun_2p</td>\s*<td class=\"l\">E_S</td>.*?<td class=\"l\">absent</td>"
+    assert re.search(row, summary)
 
 
 def test_the_sun_runout_has_one_name_in_the_truth_and_in_discover():
@@ -437,3 +434,29 @@ def test_every_page_kind_in_chromium(pages, tmp_path):
                 apart = x1 <= a0 + 0.5 or a1 <= x0 + 0.5 or y1 <= b0 + 0.5 or b1 <= y0 + 0.5
                 assert apart, (kind, name, area)
     assert np.all([(tmp_path / f"{k}.png").stat().st_size > 10_000 for k in made])
+
+
+# -- docs -----------------------------------------------------------------------------
+
+
+def test_docs_cite_no_file_outside_the_repository():
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    for md in pages:
+        text = md.read_text()
+        assert "grc-facts" not in text, md.name
+        for link in re.findall(r"\]\(([^)#\s]+)", text):
+            if not link.startswith(("http://", "https://", "mailto:")):
+                assert (md.parent / link).exists(), (md.name, link)
+    assert "NREL/TP-5000-47773" in (ROOT / "docs" / "grc.md").read_text()
+
+
+def test_the_readme_laws_recipe_gives_each_case_its_own_seed(tmp_path):
+    """One seed for all five cases gave identical noise: compare showed exact 0 % changes."""
+    readme = (ROOT / "README.md").read_text()
+    block = readme[readme.index("## How each source depends") :]
+    block = block[: block.index("orbitsr laws ")]
+    script = block[block.index("```bash") + 7 :]  # up to the laws line
+    script = script.replace("orbitsr synth", "echo")  # the commands it would run
+    got = subprocess.run(["bash", "-c", script], capture_output=True, text=True, cwd=tmp_path)
+    seeds = [line.split("--seed ")[1] for line in got.stdout.splitlines() if "--seed" in line]
+    assert len(seeds) == 5 and len(set(seeds)) == 5, got.stdout
