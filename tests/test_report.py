@@ -144,7 +144,9 @@ def test_two_commands_on_one_run_keep_both_reports_and_an_index(tmp_path):
     assert '<section id="loadshare">' in (out / "loadshare.html").read_text()
     index = (out / "index.html").read_text()
     assert _links(out / "index.html") == ["discover.html", "loadshare.html"]
-    assert "orbitsr discover: rated.h5" in index and "orbitsr loadshare: rated.h5" in index
+    # each listed by its title, the page's answer (issue 27)
+    assert "Sun orbit of rated.h5: R² = " in index
+    assert "Planet load share of rated.h5: planet " in index
     assert "<script" not in index and "default-src 'none'" in index
     # every report links back to the index
     assert 'href="index.html"' in (out / "loadshare.html").read_text()

@@ -12,6 +12,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from orbitsr import headline
 from orbitsr.cli.app import (
     EXIT_PARTIAL,
     REPORT_OPTION,
@@ -122,6 +123,7 @@ def batch(
     if csv_path is not None:
         write_text_atomic(csv_path, trends.to_csv(index=False))
     con = _console()
+    con.print(f"[bold]{escape(headline.batch(trends, result.rows))}[/bold]")
     con.print(_trend_table(result.rows, trends, con))
     con.print(f"{len(result.rows)} tasks in {result.seconds:.1f} s ({result.scheduler})")
     if report_dir is not None:

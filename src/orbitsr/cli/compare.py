@@ -9,6 +9,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from orbitsr import headline
 from orbitsr.cli.app import (
     REPORT_OPTION,
     _console,
@@ -17,6 +18,7 @@ from orbitsr.cli.app import (
     json_option,
     main,
 )
+from orbitsr.cli.tables import fit
 from orbitsr.io import open_run
 
 
@@ -60,10 +62,12 @@ def compare(
     if csv_path is not None:
         result.to_csv(csv_path)
     doc = result.to_dict()
+    con = _console()
+    con.print(f"[bold]{escape(headline.comparison(doc))}[/bold]")
     table = Table(title=f"amplitude µm (% change from {doc['baseline']})", title_justify="left")
     table.add_column("component", no_wrap=True)
     for r in doc["runs"]:
-        table.add_column(escape(r["label"]), justify="right")
+        table.add_column(escape(r["label"]), justify="right", no_wrap=True)
     for comp in result.components:
         cells = []
         for r in doc["runs"]:
@@ -71,6 +75,6 @@ def compare(
             pct = "" if r["run"] == doc["baseline"] else f" ({_percent(c['pct_change'])})"
             cells.append(f"{c['amplitude_m'] * 1e6:.2f}{pct}")
         table.add_row(comp, *cells)
-    _console().print(table)
+    con.print(fit(table, con))
     if report_dir is not None:
         _write_report(report_dir, base, "compare", comparison=result)

@@ -5,8 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
+from rich.markup import escape
 from rich.table import Table
 
+from orbitsr import headline
 from orbitsr.cli.app import (
     REPORT_OPTION,
     _console,
@@ -14,6 +16,7 @@ from orbitsr.cli.app import (
     json_option,
     main,
 )
+from orbitsr.cli.tables import fit
 from orbitsr.io import open_run
 
 
@@ -41,7 +44,8 @@ def loadshare(run: Path, json_path: Path | None, report_dir: str | None) -> None
     if json_path is not None:
         result.to_json(json_path)
     con = _console()
-    table = Table(title=f"load share Kγ of {doc['run']}", title_justify="left")
+    con.print(f"[bold]{escape(headline.loadshare(doc))}[/bold]")
+    table = Table(title=f"load share Kγ of {escape(doc['run'])}", title_justify="left")
     for col in ("planet", "bearing", "mean", "max", "min", "1p amplitude", "1p phase rad"):
         table.add_column(col, justify="left" if col in ("planet", "bearing") else "right")
     for p in doc["planets"]:
@@ -66,7 +70,7 @@ def loadshare(run: Path, json_path: Path | None, report_dir: str | None) -> None
             f"{k['cyclic_1p']['amplitude']:.4f}",
             f"{k['cyclic_1p']['phase_rad']:+.3f}",
         )
-    con.print(table)
+    con.print(fit(table, con))
     if doc["upwind_over_downwind"] is not None:
         con.print(f"upwind rows carry {doc['upwind_over_downwind']:.3f}× the downwind rows")
     con.print(f"worst planet: {doc['worst_planet']}")

@@ -8,7 +8,6 @@ else changes.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,16 +15,14 @@ from typing import Any
 
 import numpy as np
 
+from orbitsr import headline
 from orbitsr.comparison import Comparison
 from orbitsr.discovery import Discovery
 from orbitsr.display import (
-    ABSENT,
     PAPER_TERMS,
     angle,
     length,
-    percent_change,
     quantity,
-    ratio,
     whirl_label,
 )
 from orbitsr.kinematics import Kinematics
@@ -150,14 +147,8 @@ def _summary(inp: ReportInputs) -> dict[str, Any] | None:
     ]
     alpha = inp.run.gearbox.pressure_angle_deg
     e_c = p.get("E_C")
-    found = ", ".join(
-        f"{amp} = {length(p.get(amp), se.get(amp))}"
-        for amp, _, comp in PAPER_TERMS
-        if whirl_label(a, comp) != ABSENT
-    )
     return {
-        "headline": f"Sun orbit of {Path(doc['run']).name}: R² = {doc['r2']:.4f} with "
-        f"{len(doc['terms'])} terms; Eqs. 4–5: {found or 'no paper term found'}",
+        "headline": headline.discovery(doc),
         "doc": doc,
         # E_C (Eqs. 4-5 write E_C cos α) reads larger than carrier_1p's amplitude: say why
         "e_c_note": None
@@ -313,12 +304,8 @@ def _loadshare(inp: ReportInputs) -> dict[str, Any] | None:
     if ls is None:
         return None
     doc = ls.to_dict()
-    worst = doc["worst_planet"]
-    k = doc["kgamma_planet"][worst]
     return {
-        "headline": f"Planet load share of {Path(doc['run']).name}: planet {worst} carries "
-        f"the most, Kγ = {k['mean']:.3f} on average ({ratio(k['mean'] - 1.0)} against an "
-        f"equal share), up to {k['max']:.3f}",
+        "headline": headline.loadshare(doc),
         "doc": doc,
         "kgamma": figures.kgamma_lines(
             inp.run.time, ls.planet, ls.planets, min(120.0, inp.run.duration_s)
@@ -337,29 +324,8 @@ def _compare(inp: ReportInputs) -> dict[str, Any] | None:
     amps = np.array(
         [[r["components"][k]["amplitude_m"] for k in c.components] for r in doc["runs"]]
     )
-    base = next(r for r in doc["runs"] if r["run"] == doc["baseline"])
-    # the largest change in µm (a 385 % change of a 0.5 µm harmonic is not the news)
-    changes = [
-        (abs(r["components"][k]["amplitude_m"] - base["components"][k]["amplitude_m"]), k, r)
-        for r in doc["runs"]
-        if r is not base
-        for k in c.components
-        if r["components"][k]["pct_change"] is not None
-        and math.isfinite(r["components"][k]["pct_change"])
-    ]
-    if changes:
-        _, comp, most = max(changes, key=lambda x: x[0])
-        a0 = base["components"][comp]["amplitude_m"]
-        a1 = most["components"][comp]
-        pct = percent_change(a1["pct_change"])
-        headline = (
-            f"Table 2 against {base['label']}: {comp} changes most, "
-            f"{a0 * 1e6:.2f} → {a1['amplitude_m'] * 1e6:.2f} µm ({pct}) in {most['label']}"
-        )
-    else:
-        headline = f"Table 2 against {base['label']}: no component found in both"
     return {
-        "headline": headline,
+        "headline": headline.comparison(doc),
         "figure": figures.compare_bars(labels, c.components, amps),
         "doc": doc,
         "components": c.components,
@@ -391,88 +357,28 @@ def _gap(inp: ReportInputs) -> dict[str, Any] | None:
     }
 
 
-# operating variables a batch's trends are drawn against, the first that varies:
-# (trends column, name, unit, factor from the column's unit)
-TREND_AXES = (
-    ("non_torque_load_kN", "non-torque load", "kN", 1.0),
-    ("rpm", "speed", "rpm", 1.0),
-    ("torque_Nm", "torque", "kN·m", 1e-3),
-)
-TIME_AXIS = ("start_s", "window start", "s", 1.0)
-MAX_TREND_COLUMNS = 8
-
-
-def trend_axis(trends: Any) -> tuple[str, str, str, float]:
-    """The operating variable that varies across the batch's rows, or the window start."""
-    for axis in TREND_AXES:
-        column = axis[0]
-        known = column in trends and trends[column].notna().all()
-        if known and trends[column].round(6).nunique() > 1:
-            return axis
-    return TIME_AXIS
-
-
-def _trend_rows(trends: Any, axis: tuple[str, str, str, float]) -> dict[str, Any]:
-    """Each component's amplitude (larger whirl, median of its windows) at each point."""
-    column, _, _, factor = axis
-    x = (trends[column] * factor).round(6)
-    points = sorted(set(x))
-    table = trends.assign(x=x, a=trends["larger_amplitude_m"])
-    rows = []
-    for comp, sub in table.groupby("component", sort=False):
-        at = sub.groupby("x")["a"].median()
-        rows.append(
-            {
-                "component": comp,
-                "color": color(comp),
-                "whirl": sub["larger_whirl"].mode().iloc[0],
-                "at": {p: at.get(p) for p in points},
-                "low": float(at.min()),
-                "high": float(at.max()),
-                "n_points": len(at),
-            }
-        )
-    # a long run in many windows: its first, middle and last point, not a column per window
-    shown = (
-        points
-        if len(points) <= MAX_TREND_COLUMNS
-        else [points[0], points[len(points) // 2], points[-1]]
-    )
-    return {"points": points, "shown": shown, "rows": rows}
-
-
 @section("batch", "Trends across runs and windows")
 def _batch(inp: ReportInputs) -> dict[str, Any] | None:
     if inp.batch is None:
         return None
     trends = inp.batch.trends()
     doc = inp.batch.to_dict()
-    good = [r for r in doc["rows"] if not r.get("error")]
-    n_runs = len({r["run"] for r in good})
     if not len(trends):
         return {
-            "headline": f"Trends across {n_runs} runs: no component found",
+            "headline": headline.batch(trends, doc["rows"]),
             "doc": doc,
             "figure": "",
             "axis": None,
             "table": None,
             "failures": inp.batch.failures,
         }
-    axis = trend_axis(trends)
-    table = _trend_rows(trends, axis)
+    axis = headline.trend_axis(trends)
+    table = headline.trend_rows(trends, axis)
+    for row in table["rows"]:
+        row["color"] = color(row["component"])
     _, name, unit, _ = axis
-    shared = [r for r in table["rows"] if r["n_points"] == len(table["points"])]
-    # the component whose amplitude moves most in µm over the points
-    top = max(shared or table["rows"], key=lambda r: r["high"] - r["low"])
-    lo, hi = table["points"][0], table["points"][-1]
-    signed = "+g" if lo < 0 else "g"
-    headline = (
-        f"Trends across {n_runs} runs ({len(good)} windows) against {name}: "
-        f"{top['component']} varies most, {top['low'] * 1e6:.2f} to {top['high'] * 1e6:.2f} µm "
-        f"over {lo:{signed}} to {hi:{signed}} {unit}"
-    )
     return {
-        "headline": headline,
+        "headline": headline.batch(trends, doc["rows"]),
         "doc": doc,
         "figure": figures.trend_lines(trends, axis),
         "axis": {"name": name, "unit": unit},
