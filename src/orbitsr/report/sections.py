@@ -328,6 +328,14 @@ def _compare(inp: ReportInputs) -> dict[str, Any] | None:
         "headline": headline.comparison(doc),
         "figure": figures.compare_bars(labels, c.components, amps),
         "doc": doc,
+        # amplitude ± SE of every run and component, in one unit per cell
+        "cells": {
+            r["run"]: {
+                k: length(v["amplitude_m"], v.get("amplitude_se_m"))
+                for k, v in r["components"].items()
+            }
+            for r in doc["runs"]
+        },
         "components": c.components,
         "colors": {k: color(k) for k in c.components},
     }
