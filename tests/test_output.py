@@ -170,7 +170,7 @@ def test_the_batch_title_and_trend_are_against_the_operating_point(pages):
     assert "over -200 to +200 kN" in title and re.search(r"[\d.]+ to [\d.]+ µm", title)
     page = made["batch"].read_text()
     # the trend table has one column per load, in kN
-    assert re.search(r"<th>-200 kN</th><th>0 kN</th><th>200 kN</th>", page)
+    assert re.search(r"<th>-200 kN</th><th>0 kN</th><th>\+200 kN</th>", page)
     assert "non-torque load (kN)" in page  # the trend figure's x axis
 
 
