@@ -11,6 +11,7 @@ this module. Pure Python (no numpy), so the CLI may import it cheaply.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 __all__ = [
     "ABSENT",
@@ -104,19 +105,15 @@ def parameter_unit(name: str) -> str:
     raise ValueError(f"unknown paper parameter {name!r}: expected E_*, epsilon_*, theta_*, beta_*")
 
 
-def whirl_label(analytic: dict[str, object], component: str) -> str:
+def whirl_label(analytic: dict[str, Any], component: str) -> str:
     """A paper term's whirl as found ("forward", "backward"), or :data:`ABSENT`.
 
     ``analytic`` is the ``analytic`` block of a discovery's JSON.
     """
     amplitude = next(a for a, _, c in PAPER_TERMS if c == component)
-    missing = analytic["missing"]
-    parameters = analytic["parameters"]
-    whirl = analytic["whirl"]
-    assert isinstance(missing, list) and isinstance(parameters, dict) and isinstance(whirl, dict)
-    if component in missing or parameters.get(amplitude) is None:
+    if component in analytic["missing"] or analytic["parameters"].get(amplitude) is None:
         return ABSENT
-    return str(whirl.get(component, ABSENT))
+    return str(analytic["whirl"].get(component, ABSENT))
 
 
 def percent_change(change: float | None) -> str:
