@@ -120,11 +120,13 @@ def _first_section(page: Path) -> str:
     return re.search(r'<main>\s*<section id="([^"]+)"', page.read_text()).group(1)
 
 
+@pytest.mark.slow
 def test_every_page_opens_with_its_answer_section(pages):
     made, _ = pages
     assert {kind: _first_section(page) for kind, page in made.items()} == ANSWER
 
 
+@pytest.mark.slow
 def test_the_discover_title_names_eqs_4_5_with_their_values(pages):
     made, docs = pages
     a = docs["discover"]["analytic"]
@@ -139,6 +141,7 @@ def test_the_discover_title_names_eqs_4_5_with_their_values(pages):
             assert float(got.group(2)) == pytest.approx(a["standard_errors"][amp] * 1e6, rel=0.05)
 
 
+@pytest.mark.slow
 def test_the_loadshare_title_names_the_worst_planet_and_its_share(pages):
     made, docs = pages
     doc = docs["loadshare"]
@@ -149,6 +152,7 @@ def test_the_loadshare_title_names_the_worst_planet_and_its_share(pages):
     assert f"{(mean - 1) * 100:+.1f} %" in title
 
 
+@pytest.mark.slow
 def test_the_compare_title_names_the_largest_change_in_um(pages):
     made, docs = pages
     c = docs["compare"].to_dict()
@@ -163,6 +167,7 @@ def test_the_compare_title_names_the_largest_change_in_um(pages):
     assert a1 > 3 * a0
 
 
+@pytest.mark.slow
 def test_the_batch_title_and_trend_are_against_the_operating_point(pages):
     made, _ = pages
     title = _h1(made["batch"])
@@ -174,6 +179,7 @@ def test_the_batch_title_and_trend_are_against_the_operating_point(pages):
     assert "non-torque load (kN)" in page  # the trend figure's x axis
 
 
+@pytest.mark.slow
 def test_every_se_on_every_page_has_its_values_unit(pages):
     made, _ = pages
     for kind, page in made.items():
@@ -186,6 +192,7 @@ def test_every_se_on_every_page_has_its_values_unit(pages):
         assert not [p for p in pairs if float(p[1]) == 0.0], kind  # never "± 0.0000"
 
 
+@pytest.mark.slow
 def test_every_se_in_the_discover_json_has_its_values_unit(pages):
     _, docs = pages
     doc = docs["discover"]
@@ -226,6 +233,7 @@ def drawn(monkeypatch):
     return kept
 
 
+@pytest.mark.slow
 def test_no_legend_covers_a_plotting_area_and_no_amplitude_axis_goes_negative(drawn, tmp_path):
     run = open_run(RATED)
     found = discover(run)
@@ -269,6 +277,7 @@ def test_a_long_variable_name_is_typeset_whole():
 # -- terminal -------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_piped_discover_at_80_columns_cuts_no_number(tmp_path):
     """The dynamic run's term table was 'phase -0.9…' and 'ΔR² 9.51e-…' (issue 27 item 5)."""
     doc_path = tmp_path / "d.json"
@@ -289,6 +298,7 @@ def test_piped_discover_at_80_columns_cuts_no_number(tmp_path):
     assert length(a["parameters"]["E_C"], a["standard_errors"]["E_C"]) in got.stdout
 
 
+@pytest.mark.slow
 def test_piped_compare_and_loadshare_at_80_columns_cut_no_number(tmp_path):
     runs = []
     for case, seed in (("grc-rated", 0), ("grc-p200kN", 1), ("grc-m200kN", 2)):
@@ -327,6 +337,7 @@ def test_a_table_too_wide_for_80_columns_is_split_not_cut():
     assert out.count("sun_2p_sideband_minus_1p") >= 2  # each part keeps the name
 
 
+@pytest.mark.slow
 def test_a_closed_stdout_still_writes_the_report(tmp_path):
     """`orbitsr discover RUN --report DIR | head -2` exited 1 and wrote nothing."""
     read, write = os.pipe()
@@ -349,6 +360,7 @@ def test_a_closed_stdout_still_writes_the_report(tmp_path):
     assert (tmp_path / "reports" / "grc-rated" / "index.html").is_file()
 
 
+@pytest.mark.slow
 def test_head_1_still_writes_the_report_and_the_json(tmp_path):
     script = (
         f"set -o pipefail; {sys.executable} -m orbitsr.cli discover {RATED} "
@@ -364,6 +376,7 @@ def test_head_1_still_writes_the_report_and_the_json(tmp_path):
 # -- one name per thing ---------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_a_missing_paper_term_is_absent_in_the_terminal_and_the_html(tmp_path):
     """The dynamic run has no sun 2p (its spline coupling is a sun 1x, docs/simulator.md)."""
     got = _cli("discover", str(DYNAMIC), "--report", str(tmp_path))
@@ -377,6 +390,7 @@ def test_a_missing_paper_term_is_absent_in_the_terminal_and_the_html(tmp_path):
     assert re.search(row, summary)
 
 
+@pytest.mark.slow
 def test_the_sun_runout_has_one_name_in_the_truth_and_in_discover():
     truth = json.loads(DYNAMIC.with_suffix("").with_suffix(".truth.json").read_text())
     names = {c["component"] for c in truth["components"]}
@@ -385,7 +399,8 @@ def test_the_sun_runout_has_one_name_in_the_truth_and_in_discover():
     assert "sun_runout" in {t.component for t in found.selected.terms}
 
 
-def test_per_planet_trend_x_values_are_the_operating_point_not_time(pages):
+@pytest.mark.slow
+def test_the_batch_figure_is_against_the_operating_point_not_time(pages):
     """The batch figure's dots sit at the three loads (-200, 0, +200 kN), not at 0 and 60 s."""
     made, _ = pages
     page = made["batch"].read_text()
@@ -393,6 +408,7 @@ def test_per_planet_trend_x_values_are_the_operating_point_not_time(pages):
     assert "window start (s)" not in fig[: fig.index("</section>")]
 
 
+@pytest.mark.slow
 @requires_browser
 def test_every_page_kind_in_chromium(pages, tmp_path):
     """First heading and section are the answer; no legend box overlaps a plotting area."""
@@ -428,7 +444,7 @@ def test_every_page_kind_in_chromium(pages, tmp_path):
         assert got["first"] == ANSWER[kind], kind
         assert got["firstTop"] < 900, kind  # the answer is on the first screen
         assert re.search(r"\d\s?(µm|%|kN)", got["h1"]), got["h1"]
-        assert got["legends"], kind if kind != "compare" else None
+        assert got["legends"], kind
         for name, (x0, y0, x1, y1) in got["legends"]:
             for area, (a0, b0, a1, b1) in got["axes"]:
                 apart = x1 <= a0 + 0.5 or a1 <= x0 + 0.5 or y1 <= b0 + 0.5 or b1 <= y0 + 0.5
