@@ -14,8 +14,16 @@ from typing import Any
 
 import numpy as np
 
+from orbitsr import headline
 from orbitsr.comparison import Comparison
 from orbitsr.discovery import Discovery
+from orbitsr.display import (
+    PAPER_TERMS,
+    angle,
+    length,
+    quantity,
+    whirl_label,
+)
 from orbitsr.kinematics import Kinematics
 from orbitsr.loadshare import LoadShare
 from orbitsr.pareto import complexity, sympy_channels
@@ -115,10 +123,6 @@ def _names(terms: Any) -> list[str]:
     return [line_key(t) for t in terms]
 
 
-def _um(x: float | None) -> str:
-    return "–" if x is None else f"{x * 1e6:.3f}"
-
-
 @section("summary", "Summary")
 def _summary(inp: ReportInputs) -> dict[str, Any] | None:
     d = inp.discovery
@@ -128,28 +132,22 @@ def _summary(inp: ReportInputs) -> dict[str, Any] | None:
     z, y = sympy_channels(d.selected, d.kinematics)
     a = doc["analytic"]
     p, se = a["parameters"], a["standard_errors"]
-    rows = []
-    for amp, ph, comp in (
-        ("E_C", "theta_C", "carrier_1p"),
-        ("E_M", "theta_M", "main_shaft_2p"),
-        ("E_S", "theta_S", "sun_2p"),
-    ):
-        rows.append(
-            {
-                "component": comp,
-                "color": color(comp),
-                "amp": amp,
-                "phase": ph,
-                "value": _um(p.get(amp)),
-                "se": _um(se.get(amp)),
-                "phase_value": "–" if p.get(ph) is None else f"{p[ph]:+.4f}",
-                "phase_se": "–" if se.get(ph) is None else f"{se[ph]:.4f}",
-                "whirl": a["whirl"].get(comp, "not found"),
-            }
-        )
+    rows = [
+        {
+            "component": comp,
+            "color": color(comp),
+            "amp": amp,
+            "phase": ph,
+            "amplitude": length(p.get(amp), se.get(amp)),
+            "phase_text": angle(p.get(ph), se.get(ph)),
+            "whirl": whirl_label(a, comp),
+        }
+        for amp, ph, comp in PAPER_TERMS
+    ]
     alpha = inp.run.gearbox.pressure_angle_deg
     e_c = p.get("E_C")
     return {
+        "headline": headline.discovery(doc),
         "doc": doc,
         # E_C (Eqs. 4-5 write E_C cos α) reads larger than carrier_1p's amplitude: say why
         "e_c_note": None
@@ -280,13 +278,26 @@ def _ablation(inp: ReportInputs) -> dict[str, Any] | None:
     doc = d.to_dict()
     names = _names(d.selected.terms)
     terms = [
-        {**t, "component": names[k], "color": color(t["component"])}
+        {
+            **t,
+            "component": names[k],
+            "color": color(t["component"]),
+            "forward": length(t["amplitude_m"], t["amplitude_se_m"]),
+            "phase": angle(t["phase_rad"], t["phase_se_rad"]),
+            "backward": length(t["backward_amplitude_m"], t.get("backward_amplitude_se_m")),
+        }
         for k, t in enumerate(doc["terms"])
+    ]
+    a = doc["analytic"]
+    parameters = [
+        {"name": k, "text": quantity(v, a["standard_errors"].get(k), a["units"][k])}
+        for k, v in a["parameters"].items()
     ]
     return {
         "figure": figures.ablation_bars(terms),
         "terms": terms,
-        "analytic": doc["analytic"],
+        "analytic": a,
+        "parameters": parameters,
     }
 
 
@@ -297,6 +308,7 @@ def _loadshare(inp: ReportInputs) -> dict[str, Any] | None:
         return None
     doc = ls.to_dict()
     return {
+        "headline": headline.loadshare(doc),
         "doc": doc,
         "kgamma": figures.kgamma_lines(
             inp.run.time, ls.planet, ls.planets, min(120.0, inp.run.duration_s)
@@ -316,8 +328,17 @@ def _compare(inp: ReportInputs) -> dict[str, Any] | None:
         [[r["components"][k]["amplitude_m"] for k in c.components] for r in doc["runs"]]
     )
     return {
+        "headline": headline.comparison(doc),
         "figure": figures.compare_bars(labels, c.components, amps),
         "doc": doc,
+        # amplitude ± SE of every run and component, in one unit per cell
+        "cells": {
+            r["run"]: {
+                k: length(v["amplitude_m"], v.get("amplitude_se_m"))
+                for k, v in r["components"].items()
+            }
+            for r in doc["runs"]
+        },
         "components": c.components,
         "colors": {k: color(k) for k in c.components},
     }
@@ -360,9 +381,27 @@ def _batch(inp: ReportInputs) -> dict[str, Any] | None:
     if inp.batch is None:
         return None
     trends = inp.batch.trends()
+    doc = inp.batch.to_dict()
+    if not len(trends):
+        return {
+            "headline": headline.batch(trends, doc["rows"]),
+            "doc": doc,
+            "figure": "",
+            "axis": None,
+            "table": None,
+            "failures": inp.batch.failures,
+        }
+    axis = headline.trend_axis(trends)
+    table = headline.trend_rows(trends, axis)
+    for row in table["rows"]:
+        row["color"] = color(row["component"])
+    _, name, unit, _ = axis
     return {
-        "doc": inp.batch.to_dict(),
-        "figure": figures.trend_lines(trends) if len(trends) else "",
+        "headline": headline.batch(trends, doc["rows"]),
+        "doc": doc,
+        "figure": figures.trend_lines(trends, axis),
+        "axis": {"name": name, "unit": unit},
+        "table": table,
         "failures": inp.batch.failures,
     }
 
