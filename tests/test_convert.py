@@ -558,12 +558,18 @@ def test_time_units_us_is_read(tmp_path):
     ],
 )
 def test_absurd_gearbox_values_are_refused_at_once(tmp_path, n_planets, words):
-    import time
+    import tracemalloc
 
-    start = time.monotonic()
-    result, out = _convert(tmp_path, _rig(tmp_path), n_planets=n_planets)
+    # "at once": refused before anything sized by the absurd value is built (10^8
+    # planets would be ~1 GB); traced memory, not wall time, which a loaded machine skews
+    tracemalloc.start()
+    try:
+        result, out = _convert(tmp_path, _rig(tmp_path), n_planets=n_planets)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
     assert_refused(result, out, "map [gearbox]", *words)
-    assert time.monotonic() - start < 5
+    assert peak < 16e6, peak
 
 
 def test_a_resample_rate_that_would_make_a_huge_grid_is_refused(tmp_path):

@@ -6,7 +6,6 @@ import importlib.util
 import json
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pandas as pd
@@ -48,18 +47,19 @@ def test_registry_lists_every_backend_with_its_availability():
         assert "pip install 'orbitsr[pysr]'" in avail["pysr"].fix or "Julia" in avail["pysr"].fix
 
 
-def test_engines_command_is_fast_and_never_imports_pysr():
+def test_engines_command_never_imports_pysr():
+    """``import pysr`` would fetch Julia; ``orbitsr engines`` must decide without it.
+
+    How long the command takes is measured by ``bench/startup.py``, not here; the
+    timeout only catches a hang (a Julia download), far above any real run.
+    """
     code = (
-        "import sys, time; t = time.time();"
-        "from click.testing import CliRunner; from orbitsr.cli import main;"
+        "import sys; from click.testing import CliRunner; from orbitsr.cli import main;"
         "r = CliRunner().invoke(main, ['engines']);"
-        "print(r.exit_code, 'pysr' in sys.modules, round(time.time() - t, 2))"
+        "print(r.exit_code, 'pysr' in sys.modules, 'juliacall' in sys.modules)"
     )
-    start = time.time()
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    assert time.time() - start < 10
-    exit_code, imported, _ = out.stdout.split()
-    assert exit_code == "0" and imported == "False", out.stderr
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert out.stdout.split() == ["0", "False", "False"], out.stderr
 
 
 def test_engines_command_shows_the_fix(tmp_path):

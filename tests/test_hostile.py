@@ -375,14 +375,19 @@ def test_a_missing_external_file_is_named(tmp_path, monkeypatch):
     [("n_planets", 10**8), ("sun_teeth", 10**6), ("n_planets", 0)],
 )
 def test_an_absurd_gearbox_in_a_run_file_is_refused_with_the_range(tmp_path, key, value):
-    import time
+    import tracemalloc
 
     path = _gearbox_file(tmp_path / "g.h5", lambda f: f["gearbox"].attrs.__setitem__(key, value))
-    start = time.monotonic()
-    result = CliRunner().invoke(main, ["inspect", str(path)])
+    # refused before anything sized by the value is built: traced memory, not wall time
+    tracemalloc.start()
+    try:
+        result = CliRunner().invoke(main, ["inspect", str(path)])
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
     assert_clean_failure(result)
     assert f"{key} = {value} is outside the accepted range" in result.stderr
-    assert time.monotonic() - start < 5
+    assert peak < 16e6, peak
 
 
 def test_a_file_open_for_writing_is_called_locked_not_corrupt(tmp_path):
