@@ -86,7 +86,7 @@ def test_unusable_pysr_says_why_and_how_to_fix():
 
 
 def test_pysr_without_julia_is_unusable_without_importing_it(monkeypatch):
-    import orbitsr.search.pysr_engine as engine
+    import orbitsr.engines as engine  # where the availability is decided
 
     real = importlib.util.find_spec
     monkeypatch.setattr(

@@ -16,15 +16,16 @@ import threading
 import traceback
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
-from rich.console import Console
 
 from orbitsr import __version__
 from orbitsr.cli import errors
 from orbitsr.exceptions import OrbitsrError
-from orbitsr.io.jsonout import dump_json
+
+if TYPE_CHECKING:
+    from rich.console import Console
 
 __all__ = ["EXIT_ERROR", "EXIT_INTERRUPTED", "EXIT_PARTIAL", "main"]
 
@@ -39,9 +40,11 @@ def _interrupted(signum: int, frame: Any) -> None:
     Exiting from the handler (not by raising) because a KeyboardInterrupt raised
     inside HDF5's C callbacks is swallowed and the write would go on.
     """
-    from orbitsr.io.atomic import remove_partial_files
-
-    remove_partial_files()
+    # only a command that has started writing has loaded the writer (and its h5py):
+    # an interrupt during start-up has nothing to remove and must not import it
+    atomic = sys.modules.get("orbitsr.io.atomic")
+    if atomic is not None:
+        atomic.remove_partial_files()
     sys.stderr.write("Interrupted\n")
     sys.stderr.flush()
     os._exit(EXIT_INTERRUPTED)
@@ -123,7 +126,7 @@ class _Guarded(click.Command):
     def invoke(self, ctx: click.Context) -> Any:
         inputs = [p for name in INPUT_PARAMS for p in _paths(ctx.params.get(name))]
         outputs = [p for name in OUTPUT_PARAMS for p in _paths(ctx.params.get(name))]
-        if self.name == "synth":
+        if self.name == "synth" and outputs:  # not for --list, which must not load the simulator
             from orbitsr.sim.synth import truth_path
 
             outputs += [truth_path(p) for p in outputs]
@@ -181,10 +184,14 @@ class _Group(click.Group):
 
 
 def _console() -> Console:
+    from rich.console import Console  # rich is imported when there is output to draw
+
     return Console(highlight=False, soft_wrap=True)
 
 
 def _write_json(path: Path, payload: dict[str, Any]) -> None:
+    from orbitsr.io.jsonout import dump_json
+
     dump_json(payload, path)
 
 
@@ -215,6 +222,8 @@ def _write_report(report_dir: str, run: Any, name: str | None = None, **parts: A
     One file per command (gap=... writes gap.html), so a discover report and a
     gap report of one run live side by side.
     """
+    from rich.console import Console
+
     from orbitsr.report import write_report
 
     folder = Path(report_dir) if report_dir else Path("reports") / Path(run.name).stem

@@ -4,13 +4,9 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
-from rich import box
-from rich.console import Console
-from rich.markup import escape
-from rich.table import Table
 
 from orbitsr.cli.app import (
     EXIT_PARTIAL,
@@ -23,7 +19,10 @@ from orbitsr.cli.app import (
 )
 from orbitsr.cli.tables import name_width, too_wide
 from orbitsr.exceptions import OrbitsrError
-from orbitsr.io import open_run, run_length, write_text_atomic
+
+if TYPE_CHECKING:
+    from rich.console import Console
+    from rich.table import Table
 
 
 @main.command()
@@ -86,9 +85,11 @@ def batch(
         orbitsr batch runs/*.h5 --csv trends.csv
         orbitsr batch field-24h.h5 --window 600 --workers 2 --json field.json
     """
+    from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
     from orbitsr.batch import batch as run_batch
+    from orbitsr.io import open_run, run_length, write_text_atomic
     from orbitsr.search import get_engine
 
     get_engine(engine)  # an unknown engine fails before any work or output
@@ -144,6 +145,10 @@ def _trend_table(rows: list[dict[str, Any]], trends: Any, con: Console) -> Table
     narrow layout lists ``name amplitude`` pairs and wraps between pairs, so
     names stay whole.
     """
+    from rich import box
+    from rich.markup import escape
+    from rich.table import Table
+
     title = "component amplitude by window (µm, larger whirl)"
     comps = list(dict.fromkeys(trends["component"])) if len(trends) else []
     labels = [f"{Path(r['run']).name} #{r['window']} ({r['start_s']:g} s)" for r in rows]

@@ -5,9 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from rich.console import Console
-from rich.markup import escape
-from rich.table import Table
 
 from orbitsr.cli.app import (
     REPORT_OPTION,
@@ -17,7 +14,6 @@ from orbitsr.cli.app import (
     json_option,
     main,
 )
-from orbitsr.io import open_run
 
 
 @main.command()
@@ -49,7 +45,12 @@ def compare(
     Example:
         orbitsr compare rated.h5 m200kN.h5 p200kN.h5 --csv table2.csv
     """
+    from rich.console import Console
+    from rich.markup import escape
+    from rich.table import Table
+
     from orbitsr.comparison import compare as run_compare
+    from orbitsr.io import open_run
 
     base = open_run(baseline)
     others = [open_run(r) for r in runs]

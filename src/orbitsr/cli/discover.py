@@ -7,9 +7,6 @@ from pathlib import Path
 from typing import Any
 
 import click
-from rich.console import Console
-from rich.markup import escape
-from rich.table import Table
 
 from orbitsr.cli.app import (
     REPORT_OPTION,
@@ -21,7 +18,6 @@ from orbitsr.cli.app import (
 )
 from orbitsr.cli.tables import fit, name_width
 from orbitsr.exceptions import OrbitsrError
-from orbitsr.io import open_run, run_length
 
 
 @main.command()
@@ -85,7 +81,10 @@ def discover(
         orbitsr discover datasets/grc-rated.h5
         orbitsr discover rated.h5 --json rated.discover.json --max-terms 6
     """
+    from rich.console import Console
+
     from orbitsr.discovery import discover as run_discovery
+    from orbitsr.io import open_run, run_length
 
     n, rate = run_length(run)
     if n / rate > max_seconds:
@@ -107,6 +106,9 @@ def discover(
 
 def _render_discovery(result: Any) -> None:
     """The answer first (run, equation, R², Eqs. 4-5), then the Pareto front and the terms."""
+    from rich.markup import escape
+    from rich.table import Table
+
     from orbitsr.diagnose.decompose import line_key
 
     doc = result.to_dict()

@@ -2,13 +2,10 @@
 
 from __future__ import annotations
 
-from rich.markup import escape
-from rich.table import Table
+import click
 
-from orbitsr.cli.app import (
-    _console,
-    main,
-)
+from orbitsr.cli.app import main
+from orbitsr.cli.tables import plain_table
 
 
 @main.command()
@@ -16,19 +13,14 @@ def engines() -> None:
     """List the search engines, whether each can run here, and how to fix it if not.
 
     Never starts a download: PySR's usability is decided without importing it
-    (its import would fetch Julia).
+    (its import would fetch Julia). Answers without loading any engine.
     """
-    from orbitsr.search import ENGINES
+    from orbitsr.engines import BUILTIN
 
-    table = Table(title="search engines", title_justify="left")
-    for col in ("engine", "usable", "what", "why not / fix"):
-        table.add_column(col, no_wrap=col in ("engine", "usable"))
-    for name, cls in ENGINES.items():
-        avail = cls.availability()
-        table.add_row(
-            name,
-            "yes" if avail.usable else "no",
-            cls.description,
-            "" if avail.usable else escape(f"{avail.reason}; {avail.fix}"),
-        )
-    _console().print(table)
+    rows = []
+    for name, info in BUILTIN.items():
+        avail = info.availability()
+        rows.append([name, "yes" if avail.usable else "no", info.description])
+        if not avail.usable:
+            rows.append(["", "", f"why not: {avail.reason}; fix: {avail.fix}"])
+    click.echo(plain_table("search engines", ["engine", "usable", "what"], rows))

@@ -11,9 +11,8 @@ from __future__ import annotations
 
 import errno
 import os
+import sys
 from pathlib import Path
-
-from orbitsr.io.atomic import NAME_MAX, OutputError
 
 __all__ = ["memory_error_message", "os_error_message"]
 
@@ -43,6 +42,8 @@ def _why(code: int | None, target: Path, refused: Path) -> str:
             "another file system, or write less (a shorter run)"
         )
     if code == errno.ENAMETOOLONG:
+        from orbitsr.io.atomic import NAME_MAX  # an error path: the I/O layer may load now
+
         for part in (refused, *refused.parents):
             size = len(part.name.encode("utf-8", "surrogateescape"))
             if size > NAME_MAX:
@@ -90,7 +91,10 @@ def os_error_message(exc: OSError) -> str:
         E.g. ``cannot write out/run.h5: no space left on the disk holding out:
         free some space or write elsewhere``.
     """
-    if isinstance(exc, OutputError):
+    # by the class the writer raised, when the writer has been loaded: mapping an error
+    # never imports the HDF5 layer (an OutputError cannot exist before its module does)
+    atomic = sys.modules.get("orbitsr.io.atomic")
+    if atomic is not None and isinstance(exc, atomic.OutputError):
         refused = Path(exc.filename) if exc.filename else exc.target
         return f"cannot write {exc.target}: {_why(exc.errno, exc.target, refused)}"
     if exc.filename is not None:

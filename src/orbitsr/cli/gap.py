@@ -6,9 +6,6 @@ from pathlib import Path
 from typing import Any
 
 import click
-from rich.console import Console
-from rich.markup import escape
-from rich.table import Table
 
 from orbitsr.cli.app import (
     REPORT_OPTION,
@@ -18,7 +15,6 @@ from orbitsr.cli.app import (
     json_option,
     main,
 )
-from orbitsr.io import open_run
 
 
 @main.command()
@@ -78,7 +74,10 @@ def gap(
         orbitsr gap rated.h5 model.h5 --heldout p200kN.h5 model-p200kN.h5
         orbitsr gap m.h5 s.h5 --heldout m2.h5 s2.h5 --heldout m3.h5 s3.h5 --json gap.json
     """
+    from rich.console import Console
+
     from orbitsr.diagnose import gap as run_gap
+    from orbitsr.io import open_run
 
     pair = (open_run(measured), open_run(simulated))
     held = [(open_run(a), open_run(b)) for a, b in heldout]
@@ -93,6 +92,9 @@ def gap(
 
 
 def _render_gap(doc: dict[str, Any], show_all: bool) -> None:
+    from rich.markup import escape
+    from rich.table import Table
+
     con = _console()
     runs = Table(title="runs", title_justify="left")
     for col in ("role", "side", "run", "rpm", "load kN", "torque kN·m"):

@@ -6,7 +6,6 @@ from pathlib import Path
 from typing import Any
 
 import click
-from rich.table import Table
 
 from orbitsr.cli.app import (
     _console,
@@ -14,8 +13,6 @@ from orbitsr.cli.app import (
     json_option,
     main,
 )
-from orbitsr.description import describe
-from orbitsr.io import open_run
 
 
 @main.command()
@@ -33,6 +30,9 @@ def inspect(run: Path, json_path: Path | None) -> None:
     Example:
         orbitsr inspect datasets/grc-rated.h5 --json inspect.json
     """
+    from orbitsr.description import describe
+    from orbitsr.io import open_run
+
     info = describe(open_run(run))
     if json_path is not None:
         _write_json(json_path, info)
@@ -40,6 +40,8 @@ def inspect(run: Path, json_path: Path | None) -> None:
 
 
 def _render_inspect(info: dict[str, Any]) -> None:
+    from rich.table import Table
+
     con = _console()
     gb = info["gearbox"]
     con.print(f"[bold]{info['run']}[/bold]  ({info['source'] or 'source not stated'})")

@@ -6,13 +6,8 @@ from pathlib import Path
 from typing import Any
 
 import click
-from rich.console import Console
-from rich.markup import escape
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-from rich.table import Table
 
 from orbitsr.cli.app import REPORT_OPTION, Positive, _console, _write_report, json_option, main
-from orbitsr.io import open_run
 
 
 @main.command()
@@ -90,6 +85,10 @@ def laws(
         orbitsr laws runs/*.h5 --component carrier_1p --all
         orbitsr laws field-ramp.h5 --window 60 --vars torque_kNm
     """
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from orbitsr.io import open_run
     from orbitsr.law import laws as find_laws
 
     names = None if variables is None else [v.strip() for v in variables.split(",") if v.strip()]
@@ -116,6 +115,9 @@ def laws(
 
 
 def _render(doc: dict[str, Any], show_all: bool) -> None:
+    from rich.markup import escape
+    from rich.table import Table
+
     con = _console()
     names = list(doc["variables"])
     runs = Table(title="runs", title_justify="left")

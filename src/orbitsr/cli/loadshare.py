@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from rich.table import Table
 
 from orbitsr.cli.app import (
     REPORT_OPTION,
@@ -14,7 +13,6 @@ from orbitsr.cli.app import (
     json_option,
     main,
 )
-from orbitsr.io import open_run
 
 
 @main.command()
@@ -33,6 +31,9 @@ def loadshare(run: Path, json_path: Path | None, report_dir: str | None) -> None
     Example:
         orbitsr loadshare datasets/grc-rated.h5 --json ls.json
     """
+    from rich.table import Table
+
+    from orbitsr.io import open_run
     from orbitsr.loadshare import load_share
 
     loaded = open_run(run)

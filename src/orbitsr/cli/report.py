@@ -5,13 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from rich.console import Console
 
 from orbitsr.cli.app import (
     _write_report,
     main,
 )
-from orbitsr.io import open_run
 
 
 @main.command()
@@ -52,8 +50,11 @@ def report(run: Path, report_dir: str, engine: str, seed: int, against: tuple[Pa
     Example:
         orbitsr report datasets/grc-rated.h5 -o reports/rated
     """
+    from rich.console import Console
+
     from orbitsr.comparison import compare as run_compare
     from orbitsr.discovery import discover as run_discovery
+    from orbitsr.io import open_run
     from orbitsr.loadshare import load_share
 
     loaded = open_run(run)

@@ -2,18 +2,19 @@
 
 from __future__ import annotations
 
+import importlib.util
+import tomllib
 from pathlib import Path
 from typing import Any
 
 import click
-from rich.console import Console
-from rich.table import Table
 
 from orbitsr.cli.app import (
     Positive,
     _console,
     main,
 )
+from orbitsr.cli.tables import plain_table
 from orbitsr.units import QUANTITIES
 
 
@@ -46,6 +47,29 @@ class Length(click.ParamType):
                 ctx,
             )
         return metres
+
+
+def builtin_cases() -> dict[str, str]:
+    """The built-in cases and their descriptions, as ``orbitsr.sim.list_cases`` gives them.
+
+    Read from the simulator's ``cases.toml`` without importing the simulator
+    (numpy, the physics models), so ``synth --list`` answers at once; a case
+    without a description inherits the one of the case it ``extends``.
+    """
+    spec = importlib.util.find_spec("orbitsr.sim")  # imports orbitsr, not orbitsr.sim
+    if spec is None or not spec.submodule_search_locations:
+        raise click.ClickException("the simulator orbitsr.sim is not installed")
+    folder = Path(next(iter(spec.submodule_search_locations)))
+    tables = tomllib.loads((folder / "cases.toml").read_text(encoding="utf-8"))
+    out = {}
+    for name in tables:
+        current: str | None = name
+        seen: set[str] = set()
+        while current in tables and current not in seen and "description" not in tables[current]:
+            seen.add(current)
+            current = tables[current].get("extends")
+        out[name] = tables[current].get("description", "") if current in tables else ""
+    return out
 
 
 @main.command()
@@ -118,18 +142,16 @@ def synth(
         orbitsr synth grc-rated -o rated-dyn.h5 --fidelity dynamic --seconds 60
         orbitsr synth grc-flexible-model -o model.h5 --seed 3
     """
-    from orbitsr import sim
-
     if list_:
-        table = Table(title="simulation cases", title_justify="left")
-        table.add_column("case", no_wrap=True)
-        table.add_column("what")
-        for name, text in sim.list_cases().items():
-            table.add_row(name, text)
-        _console().print(table)
+        rows = [[name, text] for name, text in builtin_cases().items()]
+        click.echo(plain_table("simulation cases", ["case", "what"], rows))
         return
     if case is None or output is None:
         raise click.UsageError("give a CASE and -o OUTPUT (or --list to see the cases)")
+    from rich.console import Console
+
+    from orbitsr import sim
+
     con = Console(stderr=True)
     with con.status(f"simulating {case}", spinner="dots"):
         result = sim.synth(
@@ -146,6 +168,8 @@ def synth(
 
 
 def _render_truth(run: Any, truth: dict[str, Any], output: Path) -> None:
+    from rich.table import Table
+
     from orbitsr.sim.synth import truth_path
 
     con = _console()

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 
+from orbitsr.engines import Availability
 from orbitsr.kinematics import Kinematics
 from orbitsr.library.base import Term
 from orbitsr.search.linear import Data, Fit, Gram
@@ -78,15 +79,6 @@ class SearchOutcome:
     noise_var: float
     notes: list[str] = field(default_factory=list)
     gram: Gram | None = None
-
-
-@dataclass(frozen=True)
-class Availability:
-    """Whether a backend can run here, and if not, why and how to fix it."""
-
-    usable: bool
-    reason: str = ""
-    fix: str = ""
 
 
 class SearchBackend(abc.ABC):

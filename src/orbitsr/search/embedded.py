@@ -42,6 +42,7 @@ import numpy as np
 from scipy import fft as sfft
 from scipy import optimize, stats
 
+from orbitsr.engines import BUILTIN
 from orbitsr.library.base import Term
 from orbitsr.library.custom import fixed_frequency_term
 from orbitsr.search.augmented import Augmented
@@ -91,7 +92,7 @@ class EmbeddedSearch(SearchBackend):
     """
 
     name = "embedded"
-    description = "stepwise least squares on the kinematic library (exact, deterministic)"
+    description = BUILTIN["embedded"].description
 
     def __init__(
         self,

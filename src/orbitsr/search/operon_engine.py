@@ -11,13 +11,13 @@ without a noise estimate, so one is passed.
 
 from __future__ import annotations
 
-import importlib.util
 import warnings
 from typing import Any
 
 import numpy as np
 import sympy as sp
 
+from orbitsr.engines import BUILTIN, operon_availability
 from orbitsr.exceptions import OrbitsrError
 from orbitsr.search.base import Availability, SearchBackend, SearchOutcome, SearchProblem
 from orbitsr.search.project import ChannelModel, feature_matrix, outcome_from_channels
@@ -37,7 +37,7 @@ class OperonSearch(SearchBackend):
     """
 
     name = "operon"
-    description = "Operon (pyoperon): free-form genetic programming in C++"
+    description = BUILTIN["operon"].description
     deterministic = True  # with a seed and one thread
 
     def __init__(
@@ -54,13 +54,7 @@ class OperonSearch(SearchBackend):
 
     @classmethod
     def availability(cls) -> Availability:
-        if importlib.util.find_spec("pyoperon") is None:
-            return Availability(
-                False,
-                "pyoperon is not installed (it has wheels for Linux x86_64, CPython 3.11-3.13)",
-                "pip install pyoperon on a supported platform",
-            )
-        return Availability(True)
+        return operon_availability()
 
     def regressor_options(self, problem: SearchProblem, sigma: float) -> dict[str, Any]:
         """The ``SymbolicRegressor`` keyword arguments for ``problem``."""

@@ -8,40 +8,14 @@ executable must already exist. pysr is imported only inside :meth:`search`.
 
 from __future__ import annotations
 
-import importlib.util
-import os
-import shutil
-import sys
-from pathlib import Path
 from typing import Any
 
+from orbitsr.engines import BUILTIN, find_julia, pysr_availability
 from orbitsr.exceptions import OrbitsrError
 from orbitsr.search.base import Availability, SearchBackend, SearchOutcome, SearchProblem
 from orbitsr.search.project import feature_matrix, from_equations_table, outcome_from_channels
 
 __all__ = ["PySRSearch", "find_julia"]
-
-INSTALL = "pip install 'orbitsr[pysr]'"
-
-
-def find_julia() -> str | None:
-    """A Julia executable that exists already (never downloads one)."""
-    for env in ("PYTHON_JULIACALL_EXE", "JULIA_EXE"):
-        exe = os.environ.get(env)
-        if exe and Path(exe).is_file():
-            return exe
-    on_path = shutil.which("julia")
-    if on_path:
-        return on_path
-    # where juliapkg installs Julia for a virtual environment or a user
-    candidates = [
-        Path(sys.prefix) / "julia_env" / "pyjuliapkg" / "install" / "bin" / "julia",
-        Path.home() / ".julia" / "juliaup" / "bin" / "julia",
-    ]
-    for c in candidates:
-        if c.is_file():
-            return str(c)
-    return None
 
 
 class PySRSearch(SearchBackend):
@@ -54,7 +28,7 @@ class PySRSearch(SearchBackend):
     """
 
     name = "pysr"
-    description = "PySR (SymbolicRegression.jl): free-form genetic programming, needs Julia"
+    description = BUILTIN["pysr"].description
     deterministic = True  # with a seed: deterministic=True, parallelism="serial"
 
     def __init__(self, niterations: int = 40, maxsize: int = 40, populations: int = 8) -> None:
@@ -64,17 +38,7 @@ class PySRSearch(SearchBackend):
 
     @classmethod
     def availability(cls) -> Availability:
-        if importlib.util.find_spec("pysr") is None:
-            return Availability(
-                False, "the pysr package is not installed", f"{INSTALL}, then install Julia"
-            )
-        if find_julia() is None:
-            return Availability(
-                False,
-                "no Julia executable found (PySR would try to download one at import)",
-                "install Julia and put it on PATH, or set PYTHON_JULIACALL_EXE",
-            )
-        return Availability(True)
+        return pysr_availability()
 
     def regressor_options(self, problem: SearchProblem) -> dict[str, Any]:
         """The ``PySRRegressor`` keyword arguments for ``problem``."""
