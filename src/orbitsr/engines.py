@@ -84,11 +84,16 @@ def operon_availability() -> Availability:
 
 @dataclass(frozen=True)
 class EngineInfo:
-    """One built-in engine: its name, one line on what it is, and its availability check."""
+    """One built-in engine: its name, one line on what it is, its availability check.
+
+    ``default_budget_s`` is the wall-time budget the engine takes when none is
+    given (``discover --budget`` states it).
+    """
 
     name: str
     description: str
     availability: Callable[[], Availability]
+    default_budget_s: float | None = None  # wall time when none is given; None: unbounded
 
 
 BUILTIN: dict[str, EngineInfo] = {
@@ -108,6 +113,7 @@ BUILTIN: dict[str, EngineInfo] = {
             "operon",
             "Operon (pyoperon): free-form genetic programming in C++",
             operon_availability,
+            default_budget_s=120.0,
         ),
     )
 }

@@ -1,7 +1,5 @@
 """``python -m orbitsr.cli``."""
 
-import sys
+from orbitsr.cli import run
 
-from orbitsr.cli import main
-
-sys.exit(main())
+run()

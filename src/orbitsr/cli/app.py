@@ -7,6 +7,7 @@ stderr and exit code 2 (``--debug`` shows the traceback instead).
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import os
@@ -14,7 +15,7 @@ import signal
 import sys
 import threading
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -22,6 +23,8 @@ import click
 
 from orbitsr import __version__
 from orbitsr.cli import errors
+from orbitsr.cli.interrupt import EXIT_INTERRUPTED
+from orbitsr.cli.interrupt import interrupted as _interrupted
 from orbitsr.exceptions import OrbitsrError
 
 if TYPE_CHECKING:
@@ -31,23 +34,6 @@ __all__ = ["EXIT_ERROR", "EXIT_INTERRUPTED", "EXIT_PARTIAL", "main"]
 
 EXIT_ERROR = 2
 EXIT_PARTIAL = 1  # batch: some runs failed, the others were written
-EXIT_INTERRUPTED = 130
-
-
-def _interrupted(signum: int, frame: Any) -> None:
-    """SIGTERM or Ctrl-C: remove half-written outputs, say so, exit 130.
-
-    Exiting from the handler (not by raising) because a KeyboardInterrupt raised
-    inside HDF5's C callbacks is swallowed and the write would go on.
-    """
-    # only a command that has started writing has loaded the writer (and its h5py):
-    # an interrupt during start-up has nothing to remove and must not import it
-    atomic = sys.modules.get("orbitsr.io.atomic")
-    if atomic is not None:
-        atomic.remove_partial_files()
-    sys.stderr.write("Interrupted\n")
-    sys.stderr.flush()
-    os._exit(EXIT_INTERRUPTED)
 
 
 REPORT_OPTION = click.option(
@@ -231,6 +217,44 @@ def _write_report(report_dir: str, run: Any, name: str | None = None, **parts: A
     with Console(stderr=True).status("writing the report", spinner="dots"):
         path = write_report(folder, run, command=command, name=name, **parts)
     _console().print(f"report: [bold]{path}[/bold] (all reports: {path.parent / 'index.html'})")
+
+
+class _EngineLines(logging.Handler):
+    """The library's progress records into a status line, its warnings into stderr lines.
+
+    Only records that carry ``progress`` (e.g. Operon's generations) and
+    warnings pass; the library's other INFO records stay silent.
+    """
+
+    def __init__(self, status: Any, prefix: str) -> None:
+        super().__init__(logging.INFO)
+        self.status, self.prefix = status, prefix
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if record.levelno >= logging.WARNING:
+            click.echo(f"warning: {record.getMessage()}", err=True)
+        elif getattr(record, "progress", None) is not None:
+            self.status.update(f"{self.prefix}: {record.getMessage()}")
+
+
+@contextlib.contextmanager
+def engine_status(text: str) -> Iterator[None]:
+    """A spinner on stderr saying ``text``, then the engine's progress (generation,
+    best R², elapsed) and, as ``warning: ...`` lines, what the engine warns about."""
+    from rich.console import Console
+
+    package = logging.getLogger("orbitsr")
+    with Console(stderr=True).status(text, spinner="dots") as status:
+        handler = _EngineLines(status, text)
+        level = package.level
+        package.addHandler(handler)
+        if package.getEffectiveLevel() > logging.INFO:
+            package.setLevel(logging.INFO)
+        try:
+            yield
+        finally:
+            package.removeHandler(handler)
+            package.setLevel(level)
 
 
 def _percent(change: float | None) -> str:

@@ -13,10 +13,12 @@ from orbitsr.cli.app import (
     Positive,
     _console,
     _write_report,
+    engine_status,
     json_option,
     main,
 )
 from orbitsr.cli.tables import fit, name_width
+from orbitsr.engines import BUILTIN
 from orbitsr.exceptions import OrbitsrError
 
 
@@ -46,7 +48,8 @@ from orbitsr.exceptions import OrbitsrError
 @click.option(
     "--budget",
     type=Positive(),
-    help="Wall-time budget in seconds for engines that take one (pysr, operon).",
+    help="Wall-time budget in seconds for engines that take one (pysr, operon). Default: "
+    f"operon {BUILTIN['operon'].default_budget_s:g} s, pysr unbounded.",
 )
 @click.option(
     "--max-seconds",
@@ -81,7 +84,6 @@ def discover(
         orbitsr discover datasets/grc-rated.h5
         orbitsr discover rated.h5 --json rated.discover.json --max-terms 6
     """
-    from rich.console import Console
 
     from orbitsr.discovery import discover as run_discovery
     from orbitsr.io import open_run, run_length
@@ -93,7 +95,7 @@ def discover(
             f"in windows with `orbitsr batch {run} --window 600`, or raise --max-seconds"
         )
     loaded = open_run(run)
-    with Console(stderr=True).status(f"discovering {run} with {engine}", spinner="dots"):
+    with engine_status(f"discovering {run} with {engine}"):
         result = run_discovery(
             loaded, engine=engine, max_terms=max_terms, seed=seed, time_budget_s=budget
         )

@@ -6,12 +6,14 @@ never fitted unless ``optimizer_iterations`` > 0; ``max_evaluations``
 (default 10⁶) silently stops a large population early, so it is sized to the
 budget; a read-only input array makes ``predict`` fail, so inputs are writable
 copies; model strings say X1..Xn unless names are given; MDL statistics warn
-without a noise estimate, so one is passed.
+without a noise estimate, so one is passed. The search runs in
+:func:`orbitsr.search.operon_run.fit` (interruptible, progress as log records)
+and stops after :attr:`~orbitsr.engines.EngineInfo.default_budget_s` unless the
+problem gives a budget.
 """
 
 from __future__ import annotations
 
-import warnings
 from typing import Any
 
 import numpy as np
@@ -19,6 +21,7 @@ import sympy as sp
 
 from orbitsr.engines import BUILTIN, operon_availability
 from orbitsr.exceptions import OrbitsrError
+from orbitsr.search import operon_run
 from orbitsr.search.base import Availability, SearchBackend, SearchOutcome, SearchProblem
 from orbitsr.search.project import ChannelModel, feature_matrix, outcome_from_channels
 
@@ -73,8 +76,12 @@ class OperonSearch(SearchBackend):
             "n_threads": 1,
             "random_state": problem.seed,
         }
-        if problem.time_budget_s is not None:
-            opts["max_time"] = max(1, int(problem.time_budget_s / 2))  # two channels
+        # bounded by default: 100 generations of a long run can take the better part of an hour
+        budget = problem.time_budget_s
+        if budget is None:
+            budget = BUILTIN["operon"].default_budget_s
+        if budget is not None:
+            opts["max_time"] = max(1, int(budget / 2))  # two channels
         return opts
 
     def search(self, problem: SearchProblem) -> SearchOutcome:
@@ -86,20 +93,19 @@ class OperonSearch(SearchBackend):
         names, x = feature_matrix(problem.kin, problem.data)
         local = {n: sp.Symbol(n) for n in names}
         fronts: list[list[ChannelModel]] = []
-        for target in (problem.data.w.real, problem.data.w.imag):
+        for label, target in (("z", problem.data.w.real), ("y", problem.data.w.imag)):
             y = np.array(target, copy=True)
             sigma = float(np.std(y)) * 0.05
             try:
                 reg = SymbolicRegressor(**self.regressor_options(problem, sigma))
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore", UserWarning)  # pyoperon's own advice
-                    reg.fit(x, y)
+                # in a worker thread: Ctrl-C and SIGTERM are not held up by the C++ search
+                operon_run.fit(reg, x, y, label=label, generations=self.generations)
             except Exception as exc:  # a failure inside the C++ engine
                 raise OrbitsrError(f"engine 'operon' failed: {exc}") from exc
             models = []
             for sol in reg.pareto_front_:
                 tree = sol["tree"]
-                text = reg.get_model_string(tree, 6, names)
+                text = operon_run.model_string(reg, tree, 6, names, label)
                 try:
                     expr = sp.sympify(text, locals=local)
                 except (sp.SympifyError, SyntaxError, TypeError):
