@@ -16,9 +16,32 @@ discovery needs them.
 
 from __future__ import annotations
 
-import importlib
-import logging
-from typing import TYPE_CHECKING, Any
+import os
+import signal
+import sys
+
+
+def _quiet_interrupt(signum: int, frame: object) -> None:
+    os.write(2, b"Interrupted\n")
+    os._exit(130)
+
+
+# When this process is the orbitsr program (its console script, or python -m
+# orbitsr.cli), Ctrl-C and SIGTERM exit 130 without a traceback from here on:
+# before anything else loads, so that an interrupt during start-up (logging,
+# typing, click ... take a while on a loaded machine) is not a KeyboardInterrupt
+# traceback. Nothing changes for a notebook or any other program that imports
+# orbitsr. orbitsr.cli.run() then installs the commands' own handler.
+_argv = list(getattr(sys, "orig_argv", ()))
+if os.path.basename(sys.argv[0] if sys.argv else "") == "orbitsr" or (
+    "-m" in _argv[:-1] and _argv[_argv.index("-m") + 1] == "orbitsr.cli"
+):
+    for _sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(_sig, _quiet_interrupt)
+
+import importlib  # noqa: E402  (after the handler: these take time)
+import logging  # noqa: E402
+from typing import TYPE_CHECKING, Any  # noqa: E402
 
 __version__ = "0.1.0"
 

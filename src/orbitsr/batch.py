@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from orbitsr.cluster import CONNECT_TIMEOUT_S, probe_scheduler
 from orbitsr.discovery import discover
 from orbitsr.exceptions import OrbitsrError
 from orbitsr.io import open_run, run_length
@@ -269,16 +270,22 @@ def _local(tasks: list[Task], workers: int, progress: Progress | None) -> list[d
     return [r for r in results if r is not None]
 
 
-def _dask(tasks: list[Task], address: str, progress: Progress | None) -> list[dict[str, Any]]:
+def _dask(
+    tasks: list[Task],
+    address: str,
+    progress: Progress | None,
+    connect_timeout_s: float = CONNECT_TIMEOUT_S,
+) -> list[dict[str, Any]]:
     if importlib.util.find_spec("distributed") is None:
         raise OrbitsrError(
             "--scheduler needs Dask distributed: pip install 'orbitsr[distributed]'"
         )
+    probe_scheduler(address, connect_timeout_s)
     from distributed import Client
     from distributed import as_completed as dask_completed
 
     try:
-        client = Client(address, timeout="10s")
+        client = Client(address, timeout=f"{connect_timeout_s}s")
     except ValueError as exc:  # not an address at all
         raise OrbitsrError(
             f"--scheduler {address!r} is not a Dask scheduler address ({exc}): give one like "
@@ -286,6 +293,12 @@ def _dask(tasks: list[Task], address: str, progress: Progress | None) -> list[di
         ) from exc
     except (OSError, TimeoutError) as exc:
         raise OrbitsrError(f"cannot reach the Dask scheduler at {address}: {exc}") from exc
+    except MemoryError as exc:  # something else listens there: its bytes read as a huge frame
+        raise OrbitsrError(
+            f"cannot reach the Dask scheduler at {address}: the server there answered, but not "
+            "in Dask's protocol (another service on that port?): give the address `dask "
+            "scheduler` prints"
+        ) from exc
     try:
         futures = client.map(run_task, tasks, pure=False)
         order = {f.key: k for k, f in enumerate(futures)}
@@ -309,6 +322,7 @@ def batch(
     engine: str = "embedded",
     max_terms: int = 10,
     progress: Progress | None = None,
+    connect_timeout_s: float = CONNECT_TIMEOUT_S,
 ) -> BatchResult:
     """Discover every run (or every window of every run) and tabulate the components.
 
@@ -322,15 +336,20 @@ def batch(
         Local processes; default the number of cores.
     scheduler : str, optional
         ``tcp://HOST:PORT`` of an existing Dask distributed scheduler.
+    connect_timeout_s : float
+        How long to wait for the scheduler to answer before giving up.
     progress : callable(done, total), optional
     """
     start = time.perf_counter()
+    if scheduler:
+        probe_scheduler(scheduler, connect_timeout_s)  # before reading any run
     failed: list[dict[str, Any]] = []
     tasks = plan(
         paths, window_s=window_s, step_s=step_s, engine=engine, max_terms=max_terms, failed=failed
     )
     if scheduler:
-        rows, where = _dask(tasks, scheduler, progress), f"dask {scheduler}"
+        rows = _dask(tasks, scheduler, progress, connect_timeout_s)
+        where = f"dask {scheduler}"
     else:
         n = workers or os.cpu_count() or 1
         rows, where = _local(tasks, n, progress), f"local, {n} worker(s)"

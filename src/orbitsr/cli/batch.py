@@ -18,6 +18,7 @@ from orbitsr.cli.app import (
     main,
 )
 from orbitsr.cli.tables import name_width, too_wide
+from orbitsr.cluster import CONNECT_TIMEOUT_S, probe_scheduler
 from orbitsr.exceptions import OrbitsrError
 
 if TYPE_CHECKING:
@@ -46,6 +47,14 @@ if TYPE_CHECKING:
     help="Run on an existing Dask scheduler, e.g. tcp://10.0.0.5:8786.",
 )
 @click.option(
+    "--connect-timeout",
+    "connect_timeout_s",
+    type=Positive(),
+    default=CONNECT_TIMEOUT_S,
+    show_default=True,
+    help="Seconds to wait for the --scheduler to answer before giving up.",
+)
+@click.option(
     "--engine",
     default="embedded",
     show_default=True,
@@ -65,6 +74,7 @@ def batch(
     step_s: float | None,
     workers: int | None,
     scheduler: str | None,
+    connect_timeout_s: float,
     engine: str,
     json_path: Path | None,
     csv_path: Path | None,
@@ -88,6 +98,8 @@ def batch(
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
+    if scheduler:  # one line at once, before the engines load or a run is read
+        probe_scheduler(scheduler, connect_timeout_s)
     from orbitsr.batch import batch as run_batch
     from orbitsr.io import open_run, run_length, write_text_atomic
     from orbitsr.search import get_engine
@@ -111,6 +123,7 @@ def batch(
             step_s=step_s,
             workers=workers,
             scheduler=scheduler,
+            connect_timeout_s=connect_timeout_s,
             engine=engine,
             progress=tick,
         )
