@@ -17,13 +17,24 @@ Prints, for 10 minutes and 1 hour of ``grc-rated`` at 100 Hz:
 - the amplitude error of every truth line over its Cramér–Rao bound σ/√N,
   averaged over lines and seeds (target: under 2).
 Targets (issue 4): under 2 s for 10 minutes including I/O, linear growth.
+
+``--process``: the whole process instead (issue 28), what a user runs:
+``orbitsr discover RUN --json F`` in a fresh process against the floor, a
+fresh process that reads the same run and solves one least-squares fit of the
+whole library (:data:`FLOOR`, its columns the library's). Paired (floor, then
+discover, in each repeat), on 1 h of ``grc-rated`` at 100 Hz; prints wall
+and CPU medians and the median (range) of the per-pair ratios. Target: 1.5×
+wall.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import resource
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 import tracemalloc
@@ -107,11 +118,89 @@ def error_ratios(result, truth, sigma: float) -> list[float]:
     return out
 
 
+FLOOR = """
+import sys
+import numpy as np
+from orbitsr.io import open_run
+from orbitsr.kinematics import Kinematics
+
+run = open_run(sys.argv[1])
+theta = Kinematics.from_run(run).carrier_angle
+orders = [float(q) for q in sys.argv[2:]]
+phi = np.empty((theta.size, 1 + 2 * len(orders)), complex, order="F")
+phi[:, 0] = 1.0
+for k, q in enumerate(orders):
+    phi[:, 1 + 2 * k] = np.exp(1j * q * theta)
+    np.conjugate(phi[:, 1 + 2 * k], out=phi[:, 2 + 2 * k])
+np.linalg.lstsq(phi, run.sun_z + 1j * run.sun_y, rcond=None)
+"""
+
+
+def floor_command(path: Path) -> list[str]:
+    """The fresh-process floor: read the run (orbitsr's reader: h5py and numpy only),
+    the carrier angle, one numpy lstsq of the whole library's whirl columns."""
+    run = open_run(path)
+    kin = Kinematics.from_run(run)
+    orders = [
+        repr(t.order)
+        for t in KinematicLibrary().terms(kin)
+        if t.fixed_hz is None and t.frequency_hz(kin) < run.sample_rate_hz / 2
+    ]
+    return [sys.executable, "-c", FLOOR, str(path), *orders]
+
+
+def timed(cmd: list[str]) -> tuple[float, float]:
+    """Wall and CPU seconds (user + system, the child's own) of one fresh process."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, capture_output=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu
+
+
+def whole_process(repeats: int, seconds: float = 3600.0) -> None:
+    """``orbitsr discover RUN --json F`` against the fresh-process lstsq floor, paired."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = write_run(simulate(load_case("grc-rated"), seconds=seconds).run, Path(tmp) / "r.h5")
+        out = Path(tmp) / "d.json"
+        command = floor_command(path)
+        pairs = []
+        for _ in range(repeats):
+            base = timed(command)
+            orbitsr = [sys.executable, "-m", "orbitsr.cli"]
+            disc = timed([*orbitsr, "discover", str(path), "--json", str(out)])
+            out.unlink()
+            pairs.append((base, disc))
+    for k, what in ((0, "wall"), (1, "CPU")):
+        b = [p[0][k] for p in pairs]
+        d = [p[1][k] for p in pairs]
+        print(
+            f"{what:>4}: discover {statistics.median(d):6.2f} s, "
+            f"floor {statistics.median(b):6.2f} s, ratio {spread(d, b)}"
+        )
+    ratio = statistics.median(p[1][0] / p[0][0] for p in pairs)
+    columns = 1 + 2 * (len(command) - 4)
+    print(
+        f"floor: read + carrier angle + numpy.linalg.lstsq of {columns} columns (all BLAS "
+        "threads); discover: orbitsr discover RUN --json F, its own threading"
+    )
+    print(
+        f"{seconds / 3600:g} h at 100 Hz, {repeats} pairs, fresh processes; issue 28 target "
+        f"1.5x wall: {'met' if ratio <= 1.5 else 'MISSED'} ({ratio:.2f}x)"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--process", action="store_true", help="the whole-process comparison")
     args = parser.parse_args()
+    if args.process:
+        whole_process(args.repeats)
+        return
     case = load_case("grc-rated")
     sigma = case.sensors.probe_noise_um * 1e-6
     rows = []

@@ -28,6 +28,19 @@ requires_operon = pytest.mark.skipif(
     reason="requires pyoperon (wheels for Linux x86_64, CPython 3.11-3.13 only)",
 )
 HANG = 300  # seconds: a hang guard, far above any real exit
+# the console script, as users run it (python -m adds runpy's start-up before ours)
+_SCRIPT = Path(sys.executable).with_name("orbitsr")
+ORBITSR = [str(_SCRIPT)] if _SCRIPT.is_file() else [sys.executable, "-m", "orbitsr.cli"]
+
+
+def _before_orbitsr(err: str) -> bool:
+    """A KeyboardInterrupt in the interpreter's own start-up, before orbitsr's first line.
+
+    No Python code can catch an interrupt that lands while the interpreter itself
+    starts (site, encodings, runpy); orbitsr/__init__.py installs the exit-130
+    handler in its first lines, so a traceback without an orbitsr frame is that.
+    """
+    return "KeyboardInterrupt" in err and "orbitsr" not in err.replace(str(_SCRIPT), "")
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +87,7 @@ def _command(name: str, runs: dict[str, Path], out: Path) -> list[str]:
         "inspect": ["inspect", a, "--json", str(out / "i.json")],
         "laws": ["laws", a, b, "--json", str(out / "l.json")],
         "loadshare": ["loadshare", a, "--json", str(out / "s.json")],
-        "report": ["report", a, "--report", str(out / "report")],
+        "report": ["report", a, "-o", str(out / "report")],
         "synth": ["synth", "grc-rated", "-o", str(out / "s.h5"), "--seconds", "20000"],
     }[name]
 
@@ -82,7 +95,7 @@ def _command(name: str, runs: dict[str, Path], out: Path) -> list[str]:
 def _interrupt(args: list[str], after_s: float, sig: int = signal.SIGINT):
     """Start ``orbitsr ARGS``, send ``sig`` after ``after_s``; (exit code, stderr, ran on)."""
     proc = subprocess.Popen(
-        [sys.executable, "-m", "orbitsr.cli", *args],
+        [*ORBITSR, *args],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -118,14 +131,18 @@ def test_ctrl_c_at_any_moment_is_exit_130_without_a_traceback(tmp_path, runs, co
     out = tmp_path / "out"
     out.mkdir()
     code, err, running = _interrupt(_command(command, runs, out), after_s)
+    if _before_orbitsr(err):
+        pytest.skip(f"SIGINT at {after_s} s landed in Python's own start-up (a loaded machine)")
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
-    if running:
+    # nothing half-written: no output at all, or only whole files written before
+    assert not list(out.rglob(".*.part")), list(out.rglob("*"))
+    if running and code != 0:
         assert code == 130, err
         assert err.strip().splitlines()[-1] == "Interrupted", err
-        # nothing half-written: no output at all, or only whole files written before
-        assert not list(out.rglob(".*.part")), list(out.rglob("*"))
-    else:  # a quick command that had answered already
+    else:  # a quick command that had answered already (or was exiting: a signal in
+        # the interpreter's teardown is ignored, never a death by SIGINT, exit -2)
         assert code == 0, err
+        assert "Interrupted" not in err
 
 
 @requires_operon

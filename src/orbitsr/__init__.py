@@ -14,8 +14,8 @@ The names below are imported on first use, so ``import orbitsr`` (and every
 discovery needs them.
 """
 
-from __future__ import annotations
-
+# No ``from __future__ import annotations``: it would import __future__ before the
+# handler below (this module's annotations are valid at run time on Python 3.11).
 import os
 import signal
 import sys

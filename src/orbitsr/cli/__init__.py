@@ -15,6 +15,7 @@ with every command registered) is loaded on first use.
 from __future__ import annotations
 
 import importlib
+import signal
 import sys
 from typing import TYPE_CHECKING, Any
 
@@ -55,4 +56,11 @@ def run() -> None:
     from orbitsr.cli.interrupt import install
 
     install()
-    sys.exit(__getattr__("main")())
+    try:
+        sys.exit(__getattr__("main")())
+    finally:
+        # the command is over, its outputs complete: a signal during the interpreter's
+        # teardown is ignored, where Python would restore the default and die of it
+        # (exit -2, not 0 or 130). Python leaves ignored signals ignored at shutdown.
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)

@@ -13,9 +13,10 @@ Progress: pyoperon 0.6.2's ``fit`` passes no callback to the algorithm's
 ``Run``, although ``Run`` takes one (called after each generation, with the
 GIL). While a fit runs, the algorithm class ``pyoperon.sklearn`` looks up is
 wrapped so that it passes ours, which logs one INFO record per generation
-(``extra={"progress": ...}``: channel, generation, best R², elapsed) and ends
-the run when asked to stop. If pyoperon is laid out otherwise, the fit still
-runs and is still interruptible, without progress.
+(``extra={"progress": ...}``: channel, generation, best R², elapsed) and, when
+asked to stop, sets the run's generation budget to the current generation.
+If pyoperon is laid out otherwise, the fit still runs and is still
+interruptible, without progress.
 
 pyoperon's warnings become log records of this module: "Model contains no
 variables" (the constant model every Pareto front starts with) at DEBUG, any
@@ -41,10 +42,6 @@ POLL_S = 0.1  # how often the waiting thread wakes, so a signal handler can run
 # One fit at a time may wrap pyoperon.sklearn's algorithm classes.
 _WRAP_LOCK = threading.Lock()
 _ALGORITHMS = ("NSGA2Algorithm", "GeneticProgrammingAlgorithm")
-
-
-class _Stop(Exception):
-    """Raised inside the per-generation callback to end pyoperon's Run early."""
 
 
 def _relog(caught: list[warnings.WarningMessage], label: str) -> None:
@@ -127,6 +124,17 @@ def _best_r2(algorithm: Any) -> float | None:
         return None
 
 
+def _ask_to_stop(algorithm: Any) -> None:
+    """End the run after this generation: its generation budget set to the current one.
+
+    Not by raising in the callback: pyoperon 0.6.2 then ends that run but also
+    every later one after its first generation (state it keeps). If the config
+    cannot be changed, the search runs out its budget in the background.
+    """
+    with contextlib.suppress(Exception):
+        algorithm.Config.Generations = int(algorithm.Generation)
+
+
 def fit(reg: Any, x: Any, y: Any, *, label: str, generations: int | None = None) -> Any:
     """``reg.fit(x, y)``, interruptible, logging progress and pyoperon's warnings.
 
@@ -156,7 +164,8 @@ def fit(reg: Any, x: Any, y: Any, *, label: str, generations: int | None = None)
 
     def report(algorithm: Any) -> None:
         if stop.is_set():
-            raise _Stop  # pyoperon ends Run when its callback raises
+            _ask_to_stop(algorithm)
+            return
         gen = int(getattr(algorithm, "Generation", 0))
         r2 = _best_r2(algorithm)
         of = f"/{generations}" if generations else ""
