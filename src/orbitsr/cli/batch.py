@@ -4,13 +4,9 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
-from rich import box
-from rich.console import Console
-from rich.markup import escape
-from rich.table import Table
 
 from orbitsr import headline
 from orbitsr.cli.app import (
@@ -23,8 +19,12 @@ from orbitsr.cli.app import (
     main,
 )
 from orbitsr.cli.tables import name_width, too_wide
+from orbitsr.cluster import CONNECT_TIMEOUT_S, probe_scheduler
 from orbitsr.exceptions import OrbitsrError
-from orbitsr.io import open_run, run_length, write_text_atomic
+
+if TYPE_CHECKING:
+    from rich.console import Console
+    from rich.table import Table
 
 
 @main.command()
@@ -48,6 +48,14 @@ from orbitsr.io import open_run, run_length, write_text_atomic
     help="Run on an existing Dask scheduler, e.g. tcp://10.0.0.5:8786.",
 )
 @click.option(
+    "--connect-timeout",
+    "connect_timeout_s",
+    type=Positive(),
+    default=CONNECT_TIMEOUT_S,
+    show_default=True,
+    help="Seconds to wait for the --scheduler to answer before giving up.",
+)
+@click.option(
     "--engine",
     default="embedded",
     show_default=True,
@@ -67,6 +75,7 @@ def batch(
     step_s: float | None,
     workers: int | None,
     scheduler: str | None,
+    connect_timeout_s: float,
     engine: str,
     json_path: Path | None,
     csv_path: Path | None,
@@ -87,9 +96,13 @@ def batch(
         orbitsr batch runs/*.h5 --csv trends.csv
         orbitsr batch field-24h.h5 --window 600 --workers 2 --json field.json
     """
+    from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
+    if scheduler:  # one line at once, before the engines load or a run is read
+        probe_scheduler(scheduler, connect_timeout_s)
     from orbitsr.batch import batch as run_batch
+    from orbitsr.io import open_run, run_length, write_text_atomic
     from orbitsr.search import get_engine
 
     get_engine(engine)  # an unknown engine fails before any work or output
@@ -111,6 +124,7 @@ def batch(
             step_s=step_s,
             workers=workers,
             scheduler=scheduler,
+            connect_timeout_s=connect_timeout_s,
             engine=engine,
             progress=tick,
         )
@@ -122,6 +136,8 @@ def batch(
     trends = result.trends()
     if csv_path is not None:
         write_text_atomic(csv_path, trends.to_csv(index=False))
+    from rich.markup import escape
+
     con = _console()
     con.print(f"[bold]{escape(headline.batch(trends, result.rows))}[/bold]")
     con.print(_trend_table(result.rows, trends, con))
@@ -146,6 +162,10 @@ def _trend_table(rows: list[dict[str, Any]], trends: Any, con: Console) -> Table
     narrow layout lists ``name amplitude`` pairs and wraps between pairs, so
     names stay whole.
     """
+    from rich import box
+    from rich.markup import escape
+    from rich.table import Table
+
     title = "component amplitude by window (µm, larger whirl)"
     comps = list(dict.fromkeys(trends["component"])) if len(trends) else []
     labels = [f"{Path(r['run']).name} #{r['window']} ({r['start_s']:g} s)" for r in rows]

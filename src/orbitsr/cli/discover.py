@@ -7,22 +7,20 @@ from pathlib import Path
 from typing import Any
 
 import click
-from rich.console import Console
-from rich.markup import escape
-from rich.table import Table
 
 from orbitsr.cli.app import (
     REPORT_OPTION,
     Positive,
     _console,
     _write_report,
+    engine_status,
     json_option,
     main,
 )
 from orbitsr.cli.tables import fit, name_width
 from orbitsr.display import ABSENT, PAPER_TERMS, angle, length, whirl_label
+from orbitsr.engines import BUILTIN
 from orbitsr.exceptions import OrbitsrError
-from orbitsr.io import open_run, run_length
 
 
 @main.command()
@@ -51,7 +49,8 @@ from orbitsr.io import open_run, run_length
 @click.option(
     "--budget",
     type=Positive(),
-    help="Wall-time budget in seconds for engines that take one (pysr, operon).",
+    help="Wall-time budget in seconds for engines that take one (pysr, operon). Default: "
+    f"operon {BUILTIN['operon'].default_budget_s:g} s, pysr unbounded.",
 )
 @click.option(
     "--max-seconds",
@@ -86,7 +85,9 @@ def discover(
         orbitsr discover datasets/grc-rated.h5
         orbitsr discover rated.h5 --json rated.discover.json --max-terms 6
     """
+
     from orbitsr.discovery import discover as run_discovery
+    from orbitsr.io import open_run, run_length
 
     n, rate = run_length(run)
     if n / rate > max_seconds:
@@ -95,7 +96,7 @@ def discover(
             f"in windows with `orbitsr batch {run} --window 600`, or raise --max-seconds"
         )
     loaded = open_run(run)
-    with Console(stderr=True).status(f"discovering {run} with {engine}", spinner="dots"):
+    with engine_status(f"discovering {run} with {engine}"):
         result = run_discovery(
             loaded, engine=engine, max_terms=max_terms, seed=seed, time_budget_s=budget
         )
@@ -108,6 +109,9 @@ def discover(
 
 def _render_discovery(result: Any) -> None:
     """The answer first (run, equation, R², Eqs. 4-5), then the Pareto front and the terms."""
+    from rich.markup import escape
+    from rich.table import Table
+
     from orbitsr.diagnose.decompose import line_key
 
     doc = result.to_dict()

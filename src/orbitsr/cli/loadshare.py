@@ -5,8 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from rich.markup import escape
-from rich.table import Table
 
 from orbitsr import headline
 from orbitsr.cli.app import (
@@ -17,7 +15,6 @@ from orbitsr.cli.app import (
     main,
 )
 from orbitsr.cli.tables import fit
-from orbitsr.io import open_run
 
 
 @main.command()
@@ -36,6 +33,10 @@ def loadshare(run: Path, json_path: Path | None, report_dir: str | None) -> None
     Example:
         orbitsr loadshare datasets/grc-rated.h5 --json ls.json
     """
+    from rich.markup import escape
+    from rich.table import Table
+
+    from orbitsr.io import open_run
     from orbitsr.loadshare import load_share
 
     loaded = open_run(run)

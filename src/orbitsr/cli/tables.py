@@ -13,15 +13,17 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-from collections.abc import Iterable
-from typing import Any
+import shutil
+import textwrap
+from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING, Any
 
-from rich import box
-from rich.console import Console, Group
-from rich.measure import Measurement
-from rich.table import Table
+if TYPE_CHECKING:  # rich is imported when there is a table to draw, never for --help
+    from rich.console import Console, Group
+    from rich.table import Table
 
-__all__ = ["fit", "name_width", "too_wide"]
+
+__all__ = ["fit", "name_width", "plain_table", "too_wide"]
 
 
 def name_width(names: Iterable[str]) -> int:
@@ -31,6 +33,8 @@ def name_width(names: Iterable[str]) -> int:
 
 def too_wide(table: Table, console: Console) -> bool:
     """Whether ``table`` needs more columns than ``console`` has."""
+    from rich.measure import Measurement
+
     # measured without the console's limit: Measurement.get clamps to it
     unlimited = console.options.update(max_width=1_000_000)
     return Measurement.get(console, unlimited, table).maximum > console.width
@@ -54,6 +58,9 @@ def fit(table: Table, console: Console) -> Table | Group:
     The split keeps column 0 (the row's name) in every part and never cuts a
     cell: a column that fits on no part with the name is given a part of its own.
     """
+    from rich import box
+    from rich.console import Group
+
     if not too_wide(table, console):
         return table
     table.box = box.SIMPLE_HEAD
@@ -78,3 +85,26 @@ def fit(table: Table, console: Console) -> Table | Group:
             title = f"(continued, {n + 1} of {len(parts)}: columns that did not fit beside)"
         tables.append(_part(table, cols, title))
     return Group(*tables)
+
+
+def plain_table(title: str, headers: Sequence[str], rows: Iterable[Sequence[str]]) -> str:
+    """A titled table in plain text, for the commands that must answer without rich.
+
+    Every column but the last is as wide as its widest cell (names are never
+    cut); the last wraps between words at the terminal's width (80 on a pipe),
+    its continuation lines indented under it.
+    """
+    body = [list(r) for r in rows]
+    widths = [max(len(h), *(len(r[k]) for r in body)) for k, h in enumerate(headers[:-1])]
+    indent = sum(w + 2 for w in widths)
+    room = max(20, shutil.get_terminal_size((80, 24)).columns - indent)
+
+    def line(cells: Sequence[str]) -> list[str]:
+        head = "".join(c.ljust(w + 2) for c, w in zip(cells[:-1], widths, strict=True))
+        wrapped = textwrap.wrap(cells[-1], room) or [""]
+        return [(head + wrapped[0]).rstrip()] + [" " * indent + w for w in wrapped[1:]]
+
+    out = [title, *line(headers), *line(["-" * len(h) for h in headers])]
+    for r in body:
+        out += line(r)
+    return "\n".join(out)
