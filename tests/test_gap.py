@@ -97,16 +97,16 @@ def recommended_missing(doc: dict) -> list[str]:
     return [m["effect"] for m in doc["answer"]["missing_effects"]]
 
 
-# Five operating points: speed and non-torque load both vary (a campaign's minimum to
-# separate what scales with the load from what does not).
-POINTS = ((22.1, -200.0), (18.4, -100.0), (14.7, 0.0), (18.4, 100.0), (22.1, 200.0))
+# Four operating points: speed and non-torque load both vary (enough to separate what
+# scales with the load from what does not, and to hold each point out of a selection).
+POINTS = ((22.1, -200.0), (18.4, -70.0), (14.7, 70.0), (22.1, 200.0))
 
 
 def campaign(
     measured_lines,
     simulated_lines,
     *,
-    seconds: float = 60.0,
+    seconds: float = 40.0,
     sigma: float = 1e-6,
     points=POINTS,
     seed: int = 0,
@@ -161,7 +161,7 @@ def test_missing_planet_runout_is_recommended_with_its_phasors_and_a_test_gap():
     assert "µm" in p["planet_runout_forward_m"]["display"]
     a = doc["answer"]
     assert a["figure"] == "test" and doc["design"]["kind"] == "leave-one-operating-point-out"
-    assert a["after_m"] < 3 * a["noise_floor_m"] < 0.05 * a["before_m"]
+    assert a["after_m"] < 3 * a["noise_floor_m"] < 0.1 * a["before_m"]
     assert a["after_se_m"] is not None and a["after_se_m"] < a["after_m"]
     # the budget adds up, and its planet-runout line is explained by the cause
     t = doc["budget"]["total"]

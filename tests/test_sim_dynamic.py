@@ -221,7 +221,7 @@ def test_energy_balance_over_a_steady_stretch(rated: SimCase) -> None:
     assert abs(work_in - damping - d_energy) <= 1e-3 * damping
 
 
-MAIN_LINES = ("carrier_1p", "main_shaft_2p", "planet_runout", "sun_1x", "mesh")
+MAIN_LINES = ("carrier_1p", "main_shaft_2p", "planet_runout", "sun_runout", "mesh")
 
 
 def test_every_main_line_converges_between_dt_and_a_quarter_of_it(rated: SimCase) -> None:
