@@ -27,15 +27,15 @@ channel names it sees.
 from __future__ import annotations
 
 import math
-import tomllib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from orbitsr.exceptions import GearboxError, RunFileError, did_you_mean
-from orbitsr.io.limits import gearbox_problem, not_a_regular_file
+from orbitsr.io.limits import gearbox_problem
 from orbitsr.io.sources import ConvertError, SourceTable, open_source
+from orbitsr.io.tomlfile import read_toml
 from orbitsr.run import CHANNELS, SOURCES, Gearbox, Run
 from orbitsr.suggest import suggest_map
 from orbitsr.units import QUANTITIES
@@ -61,16 +61,7 @@ MAX_GRID_FACTOR = 10
 
 def load_map(path: str | Path) -> dict[str, Any]:
     """Read a map file (TOML)."""
-    p = Path(path)
-    kind = not_a_regular_file(p)
-    if kind:
-        raise ConvertError(f"{p}: is {kind}, not a regular file: expected a TOML map file")
-    try:
-        return tomllib.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConvertError(f"{p}: cannot be read ({exc.strerror or exc})") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ConvertError(f"{p}: is not valid TOML ({exc})") from exc
+    return read_toml(path, "a TOML map file", ConvertError)
 
 
 def _kind(value: Any) -> str:

@@ -23,7 +23,8 @@ import numpy as np
 
 from orbitsr.exceptions import GearboxError, RunFileError, did_you_mean
 from orbitsr.io.atomic import atomic_path
-from orbitsr.io.limits import gearbox_problem, not_a_regular_file
+from orbitsr.io.guard import Hazard, check_dataset, check_paths, input_problem
+from orbitsr.io.limits import gearbox_problem
 from orbitsr.run import CHANNELS, SOURCES, Gearbox, Run, check_lengths
 from orbitsr.units import QUANTITIES
 
@@ -238,38 +239,11 @@ class _Reader:
         return values, si_unit
 
     def _check_storage(self, f: h5py.File, obj: h5py.Dataset, path: str) -> None:
-        """Refuse values stored in other files that are missing (HDF5 would give zeros)."""
-        here = Path(f.filename).parent
+        """Refuse values stored elsewhere that HDF5 would read wrongly, block on or crash on."""
         try:
-            external = obj.external or []
-            virtual = obj.virtual_sources() if obj.is_virtual else []
-        except (OSError, RuntimeError, ValueError) as exc:
-            raise self.fail(path, f"cannot be opened ({exc})") from exc
-        for entry in external:
-            name = os.fsdecode(entry[0])
-            if not _found(name, here):
-                raise self.fail(
-                    path,
-                    f"keeps its values in the external file '{name}', which does not exist: "
-                    "put it beside the run file, or write the values into the run file",
-                )
-        for source in virtual:
-            name = source.file_name
-            if name == ".":
-                if source.dset_name not in f:
-                    raise self.fail(
-                        path,
-                        f"is a virtual dataset of '{source.dset_name}', which this file "
-                        "lacks: HDF5 would read its fill value (zeros) instead",
-                    )
-                continue
-            if not _found(name, here):
-                raise self.fail(
-                    path,
-                    f"is a virtual dataset whose source file '{name}' does not exist "
-                    "(HDF5 would read zeros): put it beside the run file, or write the "
-                    "values into the run file (h5repack -l CONTI)",
-                )
+            check_dataset(f, obj, path)
+        except Hazard as exc:
+            raise self.fail(exc.hdf5_path, exc.rule) from exc
 
     def _shape_error(self, path: str, ndim: tuple[int, ...], shape: tuple[int, ...]) -> Any:
         if ndim == (4,):
@@ -281,32 +255,26 @@ class _Reader:
         raise self.fail(path, f"has shape {shape}: expected {want}")
 
 
-def _found(name: str, here: Path) -> bool:
-    """Whether HDF5 can find the file ``name`` that a dataset refers to."""
-    p = Path(name)
-    if p.is_absolute():
-        return p.is_file()
-    prefix = os.environ.get("HDF5_VDS_PREFIX") or os.environ.get("HDF5_EXTFILE_PREFIX")
-    folders = [here, Path.cwd(), *([Path(prefix)] if prefix else [])]
-    return any((folder / p).is_file() for folder in folders)
-
-
 def _type(value: Any) -> str:
     return str(value.dtype) if isinstance(value, np.generic | np.ndarray) else type(value).__name__
 
 
+# every object the reader opens; their links are checked before any is opened
+_READ_PATHS = ["/gearbox", "/sun", "/loads", "/truth", *CHANNELS]
+
+
 def _open(path: Path, name: str) -> h5py.File:
+    problem = input_problem(path, "a run file")
+    if problem:
+        raise RunFileError(name, None, problem)
     if not path.exists():
         hint = ""
         if path.parent.is_dir():
-            near = did_you_mean(path.name, [p.name for p in path.parent.iterdir()])
-            hint = near
+            others = [p.name for p in path.parent.iterdir() if p.name != path.name]
+            hint = did_you_mean(path.name, others)
         raise RunFileError(name, None, "does not exist." + hint)
     if path.is_dir():
         raise RunFileError(name, None, "is a directory: expected a run file (HDF5, run.h5)")
-    kind = not_a_regular_file(path)
-    if kind:
-        raise RunFileError(name, None, f"is {kind}, not a regular file: expected a run file")
     try:
         with open(path, "rb") as fh:
             head = fh.read(8)
@@ -317,7 +285,7 @@ def _open(path: Path, name: str) -> h5py.File:
     if path.stat().st_size == 0:
         raise RunFileError(name, None, "is empty (0 bytes): expected an HDF5 run file")
     try:
-        return h5py.File(path, "r")
+        f = h5py.File(path, "r")
     except (OSError, ValueError) as exc:
         if isinstance(exc, BlockingIOError) or "unable to lock file" in str(exc).lower():
             why = (
@@ -329,6 +297,15 @@ def _open(path: Path, name: str) -> h5py.File:
         else:
             why = "is not an HDF5 file: a run file is HDF5 (see run-format.md)"
         raise RunFileError(name, None, why) from exc
+    try:
+        check_paths(f, _READ_PATHS)
+    except Hazard as exc:
+        f.close()
+        raise RunFileError(name, exc.hdf5_path, exc.rule) from exc
+    except BaseException:
+        f.close()
+        raise
+    return f
 
 
 def _lengths(reader: _Reader, f: h5py.File) -> int:

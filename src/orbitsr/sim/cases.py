@@ -12,10 +12,11 @@ import dataclasses
 import os
 import tomllib
 from importlib import resources
-from pathlib import Path
 from typing import Any
 
 from orbitsr.exceptions import CaseError, did_you_mean
+from orbitsr.io.tomlfile import read_toml
+from orbitsr.sim.checks import check_fields, check_top
 from orbitsr.sim.dynamic.params import DynamicSpec
 from orbitsr.sim.model import Case, GearboxSpec, Operating, Sensors, StageSpec
 from orbitsr.sim.sources import SOURCES
@@ -86,6 +87,8 @@ def case_table(name: str, tables: dict[str, Any] | None = None) -> dict[str, Any
 
 
 def _build(cls: type, values: dict[str, Any], where: str) -> Any:
+    if not isinstance(values, dict):
+        raise CaseError(f"{where} is {values!r}: expected a table of parameters")
     names = {f.name for f in dataclasses.fields(cls)}
     for key in values:
         if key not in names:
@@ -93,6 +96,7 @@ def _build(cls: type, values: dict[str, Any], where: str) -> Any:
                 f"{where}: unknown parameter '{key}'; known: {', '.join(sorted(names))}."
                 + did_you_mean(key, names)
             )
+    check_fields(cls, values, where)
     try:
         return cls(**values)
     except (TypeError, ValueError) as exc:
@@ -107,6 +111,7 @@ def _case(name: str, table: dict[str, Any]) -> Case:
                 f"case '{name}': unknown key '{key}'; known: {', '.join(known)}."
                 + did_you_mean(key, known)
             )
+    check_top(name, table)
     kwargs: dict[str, Any] = {
         k: table[k]
         for k in ("description", "source", "test_case", "seconds", "seed")
@@ -115,7 +120,10 @@ def _case(name: str, table: dict[str, Any]) -> Case:
     for section, cls in _SECTIONS.items():
         kwargs[section] = _build(cls, table.get(section, {}), f"case '{name}' [{section}]")
     sources = {}
-    for src_name, params in table.get("sources", {}).items():
+    listed = table.get("sources", {})
+    if not isinstance(listed, dict):
+        raise CaseError(f"case '{name}': sources is {listed!r}: expected a table of sources")
+    for src_name, params in listed.items():
         if src_name not in SOURCES:
             raise CaseError(
                 f"case '{name}': unknown error source '{src_name}'; known: "
@@ -134,10 +142,13 @@ def load_case(name: str, path: str | os.PathLike[str] | None = None) -> Case:
     """
     tables = _builtin()
     if path is not None:
-        try:
-            user = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-        except (OSError, tomllib.TOMLDecodeError) as exc:
-            raise CaseError(f"{path}: cannot read the case file ({exc})") from exc
+        user = read_toml(path, "a TOML case file", CaseError)
+        for key, value in user.items():
+            if not isinstance(value, dict):
+                raise CaseError(
+                    f"{path}: {key} = {value!r} is not a table: a case file holds one "
+                    f"[case-name] table per case"
+                )
         tables = {**tables, **user}
     return _case(name, case_table(name, tables))
 

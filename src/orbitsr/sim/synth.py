@@ -6,9 +6,10 @@ import json
 import os
 from pathlib import Path
 
-from orbitsr.exceptions import OrbitsrError
+from orbitsr.exceptions import CaseError, OrbitsrError
 from orbitsr.io import write_run, write_text_atomic
 from orbitsr.sim.cases import load_case
+from orbitsr.sim.checks import check_size, check_value
 from orbitsr.sim.model import Case, Simulation
 from orbitsr.sim.model import simulate as simulate_quasi_static
 
@@ -43,6 +44,7 @@ def simulate(
     OrbitsrError
         If ``fidelity`` is not one of :data:`MODELS`.
     """
+    _check_run(case, fidelity, case.seconds if seconds is None else seconds, probe_noise_um)
     if fidelity == "quasi-static":
         return simulate_quasi_static(
             case, seconds=seconds, seed=seed, probe_noise_um=probe_noise_um
@@ -55,6 +57,26 @@ def simulate(
         f"model fidelity '{fidelity}' is not one of {', '.join(MODELS)}; "
         "use 'quasi-static' (fast, linear) or 'dynamic' (time-integrated, nonlinear)."
     )
+
+
+def _check_run(case: Case, fidelity: str, seconds: float, probe_noise_um: float | None) -> None:
+    """Refuse a duration, noise or speed the model cannot simulate, before any work."""
+    where = f"case '{case.name}'"
+    check_value(where, "seconds", seconds, "float")
+    if probe_noise_um is not None:
+        check_value(where, "probe_noise_um", probe_noise_um, "float")
+    check_size(case.name, seconds, case.sensors.sample_rate_hz)
+    if round(seconds * case.sensors.sample_rate_hz) < 2:
+        raise CaseError(
+            f"{where}: {seconds:g} s at {case.sensors.sample_rate_hz:g} Hz is fewer than 2 "
+            "samples: give a longer --seconds"
+        )
+    if fidelity == "dynamic" and case.operating.rpm <= 0:
+        raise CaseError(
+            f"{where} [operating]: rpm = {case.operating.rpm:g}: the dynamic model drives the "
+            "carrier at a speed and needs rpm > 0 (use --fidelity quasi-static for a "
+            "stopped shaft)"
+        )
 
 
 def truth_path(run_path: str | os.PathLike[str]) -> Path:
