@@ -14,13 +14,16 @@ windows of one run is meaningful.
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
+import logging
 import math
 import os
 import time
 import traceback
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -35,6 +38,8 @@ from orbitsr.io.jsonout import dump_json
 from orbitsr.kinematics import Kinematics
 
 __all__ = ["BATCH_SCHEMA", "BatchResult", "Task", "batch", "plan", "run_task"]
+
+logger = logging.getLogger(__name__)
 
 BATCH_SCHEMA = "orbitsr.batch/1"
 CHUNK = 1 << 20  # samples of speed read at a time when integrating the angle
@@ -77,6 +82,14 @@ def _angle_at(path: str, starts: list[int], n: int) -> list[float]:
 
 
 MIN_WINDOW_SAMPLES = 100
+# Windows of one run a batch plans: 100 000 of 600 s are nearly two years. A file can
+# claim 2^40 samples at no cost; planning (and the angle at each start) would never end.
+MAX_WINDOWS = 100_000
+# Local worker processes at most, whatever --workers says (each is a Python with numpy).
+MAX_WORKERS = 64
+# Seconds a Dask batch waits with no worker alive (or the scheduler gone) before it gives
+# up on the unfinished tasks; the rows already finished are kept.
+WORKERLESS_TIMEOUT_S = float(os.environ.get("ORBITSR_DASK_WORKERLESS_S", 30))
 
 
 def plan(
@@ -133,6 +146,14 @@ def _plan_one(
             raise OrbitsrError(
                 f"{path} lasts {n / fs:g} s: shorter than the --window of {window_s:g} s"
             )
+        count = (n - size) // step + 1
+        if count > MAX_WINDOWS:
+            raise OrbitsrError(
+                f"{path} claims {n} samples ({n / fs / 86400:.3g} days at {fs:g} Hz): "
+                f"--window {window_s:g} s cuts it into {count} windows, more than the "
+                f"{MAX_WINDOWS} a batch takes; is the file's length right? Otherwise give a "
+                "longer --window or --step"
+            )
         starts = list(range(0, n - size + 1, step))
     angles = _angle_at(path, starts, n)
     return [
@@ -162,7 +183,11 @@ def run_task(task: Task) -> dict[str, Any]:
         row["error"] = str(exc)
         return row
     except Exception as exc:  # a bug must not stop the other runs; it is reported
-        row["error"] = f"{type(exc).__name__}: {exc} ({traceback.format_exc(limit=2)})"
+        logger.debug("task %s failed:\n%s", task, traceback.format_exc())
+        row["error"] = (
+            f"unexpected {type(exc).__name__}: {exc}. This is a bug in orbitsr or an input it "
+            "does not recognise as invalid; please report it"
+        )
         return row
     kin = Kinematics.from_run(run)
     comps: dict[str, Any] = {}
@@ -260,13 +285,30 @@ def _local(tasks: list[Task], workers: int, progress: Progress | None) -> list[d
             if progress:
                 progress(k + 1, len(tasks))
         return [r for r in results if r is not None]
-    with ProcessPoolExecutor(max_workers=workers, initializer=_one_thread) as pool:
-        futures = {pool.submit(run_task, t): k for k, t in enumerate(tasks)}
-        for done, fut in enumerate(as_completed(futures), 1):
-            results[futures[fut]] = fut.result()
-            if progress:
-                progress(done, len(tasks))
+    try:
+        with ProcessPoolExecutor(max_workers=workers, initializer=_one_thread) as pool:
+            futures = {pool.submit(run_task, t): k for k, t in enumerate(tasks)}
+            for done, fut in enumerate(as_completed(futures), 1):
+                results[futures[fut]] = fut.result()
+                if progress:
+                    progress(done, len(tasks))
+    except (BrokenProcessPool, BlockingIOError) as exc:
+        # a worker killed (out of memory, a process limit): keep what finished
+        why = f"a worker process died ({type(exc).__name__}: {exc})"
+        for k, t in enumerate(tasks):
+            if results[k] is None:
+                results[k] = _failed_row(t, why + "; lower --workers or free memory")
     return [r for r in results if r is not None]
+
+
+def _failed_row(task: Task, error: str) -> dict[str, Any]:
+    return {
+        "run": task.path,
+        "window": task.window,
+        "start_s": task.start / task.sample_rate_hz,
+        "end_s": task.stop / task.sample_rate_hz,
+        "error": error,
+    }
 
 
 def _dask(tasks: list[Task], address: str, progress: Progress | None) -> list[dict[str, Any]]:
@@ -275,7 +317,6 @@ def _dask(tasks: list[Task], address: str, progress: Progress | None) -> list[di
             "--scheduler needs Dask distributed: pip install 'orbitsr[distributed]'"
         )
     from distributed import Client
-    from distributed import as_completed as dask_completed
 
     try:
         client = Client(address, timeout="10s")
@@ -286,17 +327,80 @@ def _dask(tasks: list[Task], address: str, progress: Progress | None) -> list[di
         ) from exc
     except (OSError, TimeoutError) as exc:
         raise OrbitsrError(f"cannot reach the Dask scheduler at {address}: {exc}") from exc
+    except Exception as exc:  # tls:// without certificates, ucx:// without ucx, ...
+        raise OrbitsrError(
+            f"cannot connect to the Dask scheduler at {address} ({type(exc).__name__}: "
+            f"{exc}): orbitsr connects over tcp://HOST:PORT"
+        ) from exc
+    quiet = logging.getLogger("distributed")
+    level = quiet.level
+    if not logger.isEnabledFor(logging.DEBUG):  # Dask logs tracebacks for a lost cluster
+        quiet.setLevel(logging.CRITICAL)
     try:
-        futures = client.map(run_task, tasks, pure=False)
-        order = {f.key: k for k, f in enumerate(futures)}
-        results: list[dict[str, Any] | None] = [None] * len(tasks)
-        for done, fut in enumerate(dask_completed(futures), 1):
-            results[order[fut.key]] = fut.result()
-            if progress:
-                progress(done, len(tasks))
+        return _collect(client, tasks, progress)
     finally:
-        client.close()
+        with contextlib.suppress(Exception):
+            client.close(timeout=5)
+        quiet.setLevel(level)
+
+
+def _collect(client: Any, tasks: list[Task], progress: Progress | None) -> list[dict[str, Any]]:
+    """Every task's row; a task the cluster lost is a row with its error, never a hang."""
+    from distributed import wait
+
+    futures = client.map(run_task, tasks, pure=False)
+    order = {f.key: k for k, f in enumerate(futures)}
+    results: list[dict[str, Any] | None] = [None] * len(tasks)
+    pending, done_count = set(futures), 0
+    idle_since = time.monotonic()
+    lost = ""
+    while pending and not lost:
+        try:
+            done, pending = wait(pending, timeout=2, return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            done = set()
+        except Exception as exc:  # the scheduler went away mid-wait
+            lost = f"the Dask scheduler was lost ({type(exc).__name__})"
+            break
+        for fut in done:
+            k = order[fut.key]
+            if fut.status == "finished":
+                try:
+                    results[k] = fut.result(timeout=30)
+                except Exception as exc:
+                    results[k] = _failed_row(tasks[k], f"Dask lost the result ({exc})")
+            else:
+                why = fut.exception(timeout=5) if fut.status == "error" else None
+                name = type(why).__name__ if why is not None else fut.status
+                results[k] = _failed_row(
+                    tasks[k],
+                    f"the Dask cluster lost this task ({name}: {why or 'cancelled'}); a "
+                    "worker may have died (its memory limit?)",
+                )
+            done_count += 1
+            if progress:
+                progress(done_count, len(tasks))
+        if done:
+            idle_since = time.monotonic()
+        elif time.monotonic() - idle_since > WORKERLESS_TIMEOUT_S:
+            lost = _cluster_problem(client)
+            if not lost:
+                idle_since = time.monotonic()  # workers are alive: the task is just long
+    for k, t in enumerate(tasks):
+        if results[k] is None:
+            results[k] = _failed_row(t, f"not finished: {lost or 'the cluster was lost'}")
     return [r for r in results if r is not None]
+
+
+def _cluster_problem(client: Any) -> str:
+    """Why the cluster cannot finish the work (no worker, no scheduler), or ''."""
+    try:
+        workers = client.sync(client.scheduler.identity, callback_timeout=10)["workers"]
+    except Exception as exc:
+        return f"the Dask scheduler stopped answering ({type(exc).__name__})"
+    if not workers:
+        return f"no Dask worker was alive for {WORKERLESS_TIMEOUT_S:g} s"
+    return ""
 
 
 def batch(
@@ -329,14 +433,28 @@ def batch(
     tasks = plan(
         paths, window_s=window_s, step_s=step_s, engine=engine, max_terms=max_terms, failed=failed
     )
-    if scheduler:
+    notes = []
+    if scheduler is not None:
+        if not scheduler.strip():
+            raise OrbitsrError(
+                "--scheduler is empty: give a Dask scheduler address (tcp://10.0.0.5:8786), "
+                "or leave --scheduler out to run locally"
+            )
         rows, where = _dask(tasks, scheduler, progress), f"dask {scheduler}"
     else:
-        n = workers or os.cpu_count() or 1
+        asked = workers or os.cpu_count() or 1
+        n = max(1, min(asked, len(tasks), MAX_WORKERS))
+        if workers is not None and n < workers:
+            notes.append(
+                f"--workers {workers} lowered to {n} ({len(tasks)} tasks; at most "
+                f"{MAX_WORKERS} processes)"
+            )
         rows, where = _local(tasks, n, progress), f"local, {n} worker(s)"
-    result = BatchResult(rows=rows + failed, seconds=time.perf_counter() - start, scheduler=where)
+    result = BatchResult(
+        rows=rows + failed, seconds=time.perf_counter() - start, scheduler=where, notes=notes
+    )
     if result.failures:
         result.notes.append(
-            f"{len(result.failures)} of {len(rows)} tasks failed; see their 'error'"
+            f"{len(result.failures)} of {len(result.rows)} tasks failed; see their 'error'"
         )
     return result

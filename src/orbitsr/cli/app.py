@@ -7,6 +7,7 @@ stderr and exit code 2 (``--debug`` shows the traceback instead).
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import os
@@ -42,6 +43,12 @@ def _interrupted(signum: int, frame: Any) -> None:
     from orbitsr.io.atomic import remove_partial_files
 
     remove_partial_files()
+    if "multiprocessing" in sys.modules:  # batch's pool workers must not outlive it
+        import multiprocessing
+
+        for child in multiprocessing.active_children():
+            with contextlib.suppress(OSError, ValueError):
+                child.kill()
     sys.stderr.write("Interrupted\n")
     sys.stderr.flush()
     os._exit(EXIT_INTERRUPTED)
@@ -117,8 +124,32 @@ class Positive(click.FloatRange):
         return number
 
 
+def _report_files(ctx: click.Context, inputs: list[Path]) -> list[Path]:
+    """The files ``--report DIR`` (or ``report -o DIR``) would write or rename."""
+    folder = ctx.params.get("report_dir")
+    if folder is None or not inputs:
+        return []
+    from orbitsr.report import REPORT_FILES
+
+    where = Path(folder) if folder else Path("reports") / inputs[0].stem
+    return [where / name for name in REPORT_FILES]
+
+
+def _special_output(out: Path) -> None:
+    """Refuse an output that exists and is a device, a FIFO or a socket."""
+    from orbitsr.io.guard import input_problem
+
+    if os.path.lexists(out) and not out.is_dir():
+        problem = input_problem(out, "a file")
+        if problem:
+            raise OrbitsrError(
+                f"{out} {problem.split(':')[0]}: orbitsr writes an output as a new regular "
+                "file and would replace it; give the name of a file to write"
+            )
+
+
 class _Guarded(click.Command):
-    """Refuses, before anything runs, an output that would overwrite one of the inputs."""
+    """Refuses, before anything runs, an output that is an input, another output or special."""
 
     def invoke(self, ctx: click.Context) -> Any:
         inputs = [p for name in INPUT_PARAMS for p in _paths(ctx.params.get(name))]
@@ -133,6 +164,22 @@ class _Guarded(click.Command):
                     raise click.UsageError(
                         f"{out} is also an input of this command ({src}): refusing to overwrite "
                         "it, even with --force. Write the output to another file"
+                    )
+        for out in _report_files(ctx, inputs):
+            for src in inputs:
+                if _same(out, src):
+                    raise click.UsageError(
+                        f"the report would write {out}, which is an input of this command "
+                        f"({src}): refusing to overwrite it. Write the report to another "
+                        "folder, or rename the input"
+                    )
+        for k, out in enumerate(outputs):
+            _special_output(out)
+            for other in outputs[:k]:
+                if _same(out, other):
+                    raise click.UsageError(
+                        f"{out} is given as two outputs ({other}): one would replace the "
+                        "other. Give each output its own file"
                     )
         return super().invoke(ctx)
 

@@ -66,7 +66,10 @@ def input_problem(path: str | os.PathLike[str], expected: str = "a regular file"
         os.stat(path)
     except OSError as exc:
         if exc.errno == errno.ELOOP:
-            return "is a symbolic link that loops (a link to itself, or a ring of links): fix or remove the link"
+            return (
+                "is a symbolic link that loops (a link to itself, or a ring of links): "
+                "fix or remove the link"
+            )
         if os.path.islink(path):
             return (
                 f"is a symbolic link to '{os.readlink(path)}', which does not exist: "

@@ -24,7 +24,7 @@ import numpy as np
 from orbitsr.exceptions import GearboxError, RunFileError, did_you_mean
 from orbitsr.io.atomic import atomic_path
 from orbitsr.io.guard import Hazard, check_dataset, check_paths, input_problem
-from orbitsr.io.limits import gearbox_problem
+from orbitsr.io.limits import SAMPLE_RATE_RANGE, VALUE_LIMITS, gearbox_problem
 from orbitsr.run import CHANNELS, SOURCES, Gearbox, Run, check_lengths
 from orbitsr.units import QUANTITIES
 
@@ -111,6 +111,13 @@ class _Reader:
         out: dict[str, Any] = {"sample_rate_hz": self.real(fs, "sample_rate_hz")}
         if out["sample_rate_hz"] <= 0:
             raise self.fail("sample_rate_hz", f"is {out['sample_rate_hz']}: it must be > 0")
+        low, high = SAMPLE_RATE_RANGE
+        if not low <= out["sample_rate_hz"] <= high:
+            raise self.fail(
+                "sample_rate_hz",
+                f"is {out['sample_rate_hz']:g} Hz: expected {low:g} to {high:g} Hz (no probe "
+                "samples slower or faster): check the writer's units",
+            )
         for key in ("source", "test_case", "description"):
             value = self.attr(f, key, "/")
             if value is not _MISSING:
@@ -236,6 +243,18 @@ class _Reader:
                     "the writer (mark a missing sample with NaN)",
                 )
             values = converted
+        if path in VALUE_LIMITS and values.size and si_unit == VALUE_LIMITS[path][1]:
+            limit, _ = VALUE_LIMITS[path]
+            with np.errstate(invalid="ignore"):
+                beyond = np.abs(values) > limit
+            if beyond.any():
+                k = int(np.flatnonzero(beyond.ravel())[0])
+                raise self.fail(
+                    path,
+                    f"holds {values.ravel()[k]:g} {si_unit} (first at index {k}): no "
+                    f"{spec.meaning} is beyond {limit:g} {si_unit}; check the units "
+                    "attribute and the writer",
+                )
         return values, si_unit
 
     def _check_storage(self, f: h5py.File, obj: h5py.Dataset, path: str) -> None:

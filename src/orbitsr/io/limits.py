@@ -16,7 +16,24 @@ import stat
 from collections.abc import Mapping
 from typing import Any
 
-__all__ = ["GEARBOX_RANGES", "gearbox_problem", "not_a_regular_file"]
+__all__ = [
+    "GEARBOX_RANGES",
+    "SAMPLE_RATE_RANGE",
+    "VALUE_LIMITS",
+    "gearbox_problem",
+    "not_a_regular_file",
+]
+
+# Hz: no probe samples slower than once in 1000 s or faster than 10 MHz. Beyond, a run's
+# length in seconds, its number of windows or its frequency grid overflow.
+SAMPLE_RATE_RANGE = (1e-3, 1e7)
+# The largest magnitude (SI units) a channel can hold: a sun orbit of a metre or a shaft
+# at 10^4 rad/s (95 000 rpm) is a unit slip or a broken writer, not a measurement.
+VALUE_LIMITS: dict[str, tuple[float, str]] = {
+    "/sun/y": (1.0, "m"),
+    "/sun/z": (1.0, "m"),
+    "/speed/main_shaft": (1e4, "rad/s"),
+}
 
 # name -> (smallest, largest) accepted, inclusive
 GEARBOX_RANGES: dict[str, tuple[int, int]] = {

@@ -22,7 +22,9 @@ __all__ = ["MAX_TOML_BYTES", "read_toml"]
 MAX_TOML_BYTES = 1 << 20
 
 
-def read_toml(path: str | os.PathLike[str], what: str, error: type[OrbitsrError]) -> dict[str, Any]:
+def read_toml(
+    path: str | os.PathLike[str], what: str, error: type[OrbitsrError]
+) -> dict[str, Any]:
     """The tables of TOML file ``path``, or ``error`` with one line saying why not.
 
     Parameters
@@ -53,8 +55,7 @@ def read_toml(path: str | os.PathLike[str], what: str, error: type[OrbitsrError]
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise error(
-            f"{p}: is not UTF-8 text (byte {exc.start} is {raw[exc.start]:#04x}): save it as "
-            "UTF-8"
+            f"{p}: is not UTF-8 text (byte {exc.start} is {raw[exc.start]:#04x}): save it as UTF-8"
         ) from exc
     try:
         return tomllib.loads(text)

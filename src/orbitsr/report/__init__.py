@@ -33,6 +33,7 @@ from orbitsr.report.sections import SECTIONS, ReportInputs, Section, section
 from orbitsr.run import Run
 
 __all__ = [
+    "REPORT_FILES",
     "SECTIONS",
     "ReportInputs",
     "Section",
@@ -55,6 +56,8 @@ _PART_NAMES = {
 }
 # Reports in the order the index lists them; other HTML files follow by name.
 _ORDER = ("report", "discover", "gap", "loadshare", "compare", "batch", "laws")
+# Every file name a report writes into its folder (or renames there): no input may be one.
+REPORT_FILES = (*(f"{name}.html" for name in _ORDER), "index.html")
 _INDEX_MARK = '<meta name="orbitsr-index" content="1">'
 _TITLE = re.compile(r"<title>(.*?)</title>", re.S)
 

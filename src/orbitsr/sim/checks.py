@@ -136,7 +136,7 @@ def check_value(where: str, key: str, value: Any, annotation: str) -> None:
         E.g. ``case 'x' [sensors]: probe_noise_um = nan: expected a finite number``.
     """
     if not _matches(value, annotation):
-        hint = f'; write it without quotes ({key} = {value})' if isinstance(value, str) else ""
+        hint = f"; write it without quotes ({key} = {value})" if isinstance(value, str) else ""
         raise CaseError(
             f"{where}: {key} = {value!r} is {_kind(value)}: expected {_expected(annotation)}"
             + hint
