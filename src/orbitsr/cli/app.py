@@ -21,6 +21,7 @@ from typing import Any
 
 import click
 from rich.console import Console
+from rich.markup import escape
 
 from orbitsr import __version__
 from orbitsr.cli import errors
@@ -268,7 +269,10 @@ def _write_report(report_dir: str, run: Any, name: str | None = None, **parts: A
     command = " ".join(["orbitsr", *sys.argv[1:]])
     with Console(stderr=True).status("writing the report", spinner="dots"):
         path = write_report(folder, run, command=command, name=name, **parts)
-    _console().print(f"report: [bold]{path}[/bold] (all reports: {path.parent / 'index.html'})")
+    _console().print(
+        f"report: [bold]{escape(str(path))}[/bold] "
+        f"(all reports: {escape(str(path.parent / 'index.html'))})"
+    )
 
 
 def _percent(change: float | None) -> str:

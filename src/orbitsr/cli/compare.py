@@ -60,7 +60,9 @@ def compare(
     if csv_path is not None:
         result.to_csv(csv_path)
     doc = result.to_dict()
-    table = Table(title=f"amplitude µm (% change from {doc['baseline']})", title_justify="left")
+    table = Table(
+        title=f"amplitude µm (% change from {escape(doc['baseline'])})", title_justify="left"
+    )
     table.add_column("component", no_wrap=True)
     for r in doc["runs"]:
         table.add_column(escape(r["label"]), justify="right")

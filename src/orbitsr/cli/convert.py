@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
+from rich.markup import escape
 
 from orbitsr.cli.app import (
     Positive,
@@ -71,8 +72,9 @@ def convert(
     write_run(run, output, exclusive=not force)
     con = _console()
     con.print(
-        f"wrote [bold]{output}[/bold]: {run.n_samples} samples at {run.sample_rate_hz:g} Hz, "
+        f"wrote [bold]{escape(str(output))}[/bold]: {run.n_samples} samples at "
+        f"{run.sample_rate_hz:g} Hz, "
         f"channels {', '.join(run.data)}"
     )
     for note in notes:
-        con.print(f"note: {note}")
+        con.print(f"note: {escape(note)}")

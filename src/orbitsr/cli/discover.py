@@ -94,7 +94,9 @@ def discover(
             f"in windows with `orbitsr batch {run} --window 600`, or raise --max-seconds"
         )
     loaded = open_run(run)
-    with Console(stderr=True).status(f"discovering {run} with {engine}", spinner="dots"):
+    with Console(stderr=True).status(
+        f"discovering {escape(str(run))} with {escape(engine)}", spinner="dots"
+    ):
         result = run_discovery(
             loaded, engine=engine, max_terms=max_terms, seed=seed, time_budget_s=budget
         )
@@ -115,8 +117,8 @@ def _render_discovery(result: Any) -> None:
     alpha = result.kinematics.gearbox.pressure_angle_deg
 
     con.print(f"[bold]{escape(doc['run'])}[/bold]: the sun's orbit ({doc['engine']} engine)")
-    con.print(f"[bold]z[/bold] = {doc['equation']['z']}")
-    con.print(f"[bold]y[/bold] = {doc['equation']['y']}")
+    con.print(f"[bold]z[/bold] = {escape(doc['equation']['z'])}")
+    con.print(f"[bold]y[/bold] = {escape(doc['equation']['y'])}")
     con.print(
         f"[bold]R² = {doc['r2']:.4f}[/bold] (z {doc['r2_z']:.4f}, y {doc['r2_y']:.4f}); "
         f"residual σ = {doc['noise_m'] * 1e6:.3f} µm per channel"
@@ -225,7 +227,7 @@ def _render_discovery(result: Any) -> None:
     con.print(fit(terms, con))
     con.print("fwd, bwd: forward and backward whirl amplitude; phase of the forward whirl, rad")
     for line in nearest:
-        con.print(f"  {line}")
+        con.print(f"  {escape(line)}")
     for note in doc["notes"]:
-        con.print(f"note: {note}")
+        con.print(f"note: {escape(note)}")
     con.print(f"[dim]{doc['engine']} engine, {doc['provenance']['seconds']:.2f} s[/dim]")

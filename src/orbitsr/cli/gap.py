@@ -19,6 +19,7 @@ from orbitsr.cli.app import (
     main,
 )
 from orbitsr.io import open_run
+from orbitsr.repeats import refuse_repeated_pairs
 
 
 @main.command()
@@ -83,6 +84,7 @@ def gap(
     pair = (open_run(measured), open_run(simulated))
     held = [(open_run(a), open_run(b)) for a, b in heldout]
     extra = [(open_run(a), open_run(b)) for a, b in train_extra]
+    refuse_repeated_pairs(pair, held, extra)  # issue 29 item 12: no training pair held out
     with Console(stderr=True).status("diagnosing the gap", spinner="dots"):
         result = run_gap(*pair, heldout=held, train=extra)
     if json_path is not None:

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 import click
+from rich.markup import escape
 from rich.table import Table
 
 from orbitsr.cli.app import (
@@ -42,9 +43,11 @@ def inspect(run: Path, json_path: Path | None) -> None:
 def _render_inspect(info: dict[str, Any]) -> None:
     con = _console()
     gb = info["gearbox"]
-    con.print(f"[bold]{info['run']}[/bold]  ({info['source'] or 'source not stated'})")
+    con.print(
+        f"[bold]{escape(info['run'])}[/bold]  ({escape(info['source'] or 'source not stated')})"
+    )
     if info["test_case"]:
-        con.print(f"test case: {info['test_case']}")
+        con.print(f"test case: {escape(info['test_case'])}")
     if info["non_torque_load_kN"] is not None:
         con.print(f"non-torque load: {info['non_torque_load_kN']:g} kN")
     con.print(
@@ -53,7 +56,7 @@ def _render_inspect(info: dict[str, Any]) -> None:
     )
     con.print(
         f"gearbox: ring {gb['ring_teeth']}, planet {gb['planet_teeth']}, sun {gb['sun_teeth']}, "
-        f"{gb['n_planets']} planets ({', '.join(gb['planet_names'])}), "
+        f"{gb['n_planets']} planets ({escape(', '.join(gb['planet_names']))}), "
         f"pressure angle {gb['pressure_angle_deg']:g}°"
     )
     sp = info["speed"]
@@ -68,9 +71,9 @@ def _render_inspect(info: dict[str, Any]) -> None:
     channels.add_column("dropouts", justify="right", no_wrap=True)
     for ch in info["channels"]:
         channels.add_row(
-            ch["path"],
-            ch["meaning"],
-            ch["units"],
+            escape(ch["path"]),
+            escape(ch["meaning"]),
+            escape(ch["units"]),
             "×".join(map(str, ch["shape"])) or "scalar",
             str(ch["dropouts"]),
         )

@@ -94,6 +94,7 @@ def laws(
 
     names = None if variables is None else [v.strip() for v in variables.split(",") if v.strip()]
     loaded = [open_run(r) for r in runs]
+    _refuse_unusable(loaded, window_s)
     columns = (TextColumn("laws"), BarColumn(), TextColumn("{task.completed}/{task.total}"))
     with Progress(
         *columns, TimeElapsedColumn(), console=Console(stderr=True), transient=True
@@ -169,3 +170,28 @@ def _short(expression: str) -> str:
     import sympy as sp
 
     return str(sp.N(sp.sympify(expression), 5))
+
+
+def _refuse_unusable(runs: list[Any], window_s: float | None) -> None:
+    """A stopped shaft or a window longer than a run, refused before any search.
+
+    A stopped run used to empty the whole table (no component stands clear of
+    the noise at 0 rpm), and a window longer than every run was ignored.
+    """
+    from orbitsr.discovery import MIN_RPM
+    from orbitsr.exceptions import LawError
+    from orbitsr.kinematics import Kinematics
+
+    for run in runs:
+        rpm = Kinematics.from_run(run).carrier_rpm
+        if not abs(rpm) >= MIN_RPM:
+            raise LawError(
+                f"{run.name}: the main shaft turns at {rpm:.3g} rpm; a law needs every run "
+                f"turning (at least {MIN_RPM} rpm), since a stopped shaft has no orbit "
+                "components: leave the run out"
+            )
+        if window_s is not None and window_s > run.duration_s:
+            raise LawError(
+                f"{run.name} lasts {run.duration_s:g} s: shorter than the --window of "
+                f"{window_s:g} s; give a --window of at most {run.duration_s:g} s"
+            )

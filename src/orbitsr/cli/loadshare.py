@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
+from rich.markup import escape
 from rich.table import Table
 
 from orbitsr.cli.app import (
@@ -41,15 +42,15 @@ def loadshare(run: Path, json_path: Path | None, report_dir: str | None) -> None
     if json_path is not None:
         result.to_json(json_path)
     con = _console()
-    table = Table(title=f"load share Kγ of {doc['run']}", title_justify="left")
+    table = Table(title=f"load share Kγ of {escape(doc['run'])}", title_justify="left")
     for col in ("planet", "bearing", "mean", "max", "min", "1p amplitude", "1p phase rad"):
         table.add_column(col, justify="left" if col in ("planet", "bearing") else "right")
     for p in doc["planets"]:
         for r in doc["rows"]:
             k = doc["kgamma"][p][r]
             table.add_row(
-                p,
-                r,
+                escape(p),
+                escape(r),
                 f"{k['mean']:.4f}",
                 f"{k['max']:.4f}",
                 f"{k['min']:.4f}",
@@ -58,7 +59,7 @@ def loadshare(run: Path, json_path: Path | None, report_dir: str | None) -> None
             )
         k = doc["kgamma_planet"][p]
         table.add_row(
-            p,
+            escape(p),
             "[bold]planet (ISO)[/bold]",
             f"{k['mean']:.4f}",
             f"{k['max']:.4f}",
@@ -69,6 +70,6 @@ def loadshare(run: Path, json_path: Path | None, report_dir: str | None) -> None
     con.print(table)
     if doc["upwind_over_downwind"] is not None:
         con.print(f"upwind rows carry {doc['upwind_over_downwind']:.3f}× the downwind rows")
-    con.print(f"worst planet: {doc['worst_planet']}")
+    con.print(f"worst planet: {escape(str(doc['worst_planet']))}")
     if report_dir is not None:
         _write_report(report_dir, loaded, "loadshare", loadshare=result)

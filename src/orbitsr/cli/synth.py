@@ -7,6 +7,7 @@ from typing import Any
 
 import click
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from orbitsr.cli.app import (
@@ -131,7 +132,7 @@ def synth(
     if case is None or output is None:
         raise click.UsageError("give a CASE and -o OUTPUT (or --list to see the cases)")
     con = Console(stderr=True)
-    with con.status(f"simulating {case}", spinner="dots"):
+    with con.status(f"simulating {escape(case)}", spinner="dots"):
         result = sim.synth(
             case,
             output,
@@ -150,8 +151,9 @@ def _render_truth(run: Any, truth: dict[str, Any], output: Path) -> None:
 
     con = _console()
     con.print(
-        f"wrote [bold]{output}[/bold]: {run.n_samples} samples at {run.sample_rate_hz:g} Hz "
-        f"({run.duration_s:g} s), truth in {truth_path(output)}"
+        f"wrote [bold]{escape(str(output))}[/bold]: {run.n_samples} samples at "
+        f"{run.sample_rate_hz:g} Hz ({run.duration_s:g} s), truth in "
+        f"{escape(str(truth_path(output)))}"
     )
     table = Table(title="sun motion each source should produce", title_justify="left")
     for col in ("source", "component", "Hz", "forward µm", "backward µm"):

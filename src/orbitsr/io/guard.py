@@ -220,16 +220,17 @@ def check_dataset(f: h5py.File, obj: h5py.Dataset, shown: str, *, depth: int = 0
             raise _loop(shown)
         name = source.file_name
         if name == ".":
-            found: Path | None = Path(f.filename)
+            found = Path(f.filename)
         else:
-            found = _locate(name, here, shown, "is a virtual dataset whose source file is")
-            if found is None:
+            located = _locate(name, here, shown, "is a virtual dataset whose source file is")
+            if located is None:
                 raise Hazard(
                     shown,
                     f"is a virtual dataset whose source file '{name}' does not exist "
                     "(HDF5 would read zeros): put it beside the run file, or write the "
                     "values into the run file (h5repack -l CONTI)",
                 )
+            found = located
         in_this_file = name == "." or _same_file(f, found)
         target = "/" + source.dset_name.lstrip("/")
         if in_this_file and target == obj.name:
