@@ -327,6 +327,11 @@ def _dask(tasks: list[Task], address: str, progress: Progress | None) -> list[di
         ) from exc
     except (OSError, TimeoutError) as exc:
         raise OrbitsrError(f"cannot reach the Dask scheduler at {address}: {exc}") from exc
+    except MemoryError as exc:  # a port that answers junk: a "message" of absurd length
+        raise OrbitsrError(
+            f"{address} answered, but not as a Dask scheduler (its reply does not parse): "
+            "check the host and port"
+        ) from exc
     except Exception as exc:  # tls:// without certificates, ucx:// without ucx, ...
         raise OrbitsrError(
             f"cannot connect to the Dask scheduler at {address} ({type(exc).__name__}: "

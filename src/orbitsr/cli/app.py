@@ -15,6 +15,7 @@ import signal
 import sys
 import threading
 import traceback
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -196,6 +197,10 @@ class _Group(click.Group):
         previous = {sig: signal.signal(sig, _interrupted) for sig in signals}
         if main_thread and hasattr(signal, "SIGXFSZ"):  # a file-size limit: EFBIG, not death
             previous[signal.SIGXFSZ] = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        quiet = warnings.catch_warnings()
+        quiet.__enter__()
+        if not ctx.params.get("debug"):  # numpy's RuntimeWarnings are not the user's business
+            warnings.simplefilter("ignore", RuntimeWarning)
         try:
             return super().invoke(ctx)
         except (click.exceptions.Exit, click.exceptions.Abort, click.ClickException):
@@ -217,6 +222,7 @@ class _Group(click.Group):
                 "please report it",
             )
         finally:
+            quiet.__exit__(None, None, None)
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
 
