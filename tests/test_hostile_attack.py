@@ -7,12 +7,9 @@ runner. Every test asserts the exit code and the exact ``Error:`` line.
 
 from __future__ import annotations
 
-import json
 import os
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import h5py
@@ -69,9 +66,7 @@ LOOP = (
 
 
 @pytest.mark.parametrize("source_file", [".", "self.h5"])
-def test_a_virtual_dataset_that_is_its_own_source_is_refused_not_a_segfault(
-    tmp_path, source_file
-):
+def test_a_virtual_dataset_that_is_its_own_source_is_refused_not_a_segfault(tmp_path, source_file):
     path = write_raw(tmp_path / "self.h5", virtual("sun/y", source_file))
     for command in ("inspect", "discover"):
         out = cli_subprocess(command, str(path))

@@ -137,6 +137,15 @@ def _gearbox(spec: dict[str, Any]) -> Gearbox:
         raise ConvertError(f"map [gearbox] {too_far}")
     if "pressure_angle_deg" in spec:
         _number("[gearbox] pressure_angle_deg", spec["pressure_angle_deg"])
+    for key in ("planet_angles_deg", "planet_names"):
+        if key in spec and not isinstance(spec[key], list):
+            raise ConvertError(
+                f"map [gearbox] {key} = {spec[key]!r} is {_kind(spec[key])}: expected an array"
+            )
+    for angle in spec.get("planet_angles_deg", []):
+        _number("[gearbox] planet_angles_deg", angle)
+    for planet in spec.get("planet_names", []):
+        _text("[gearbox] planet_names", planet)
     try:
         return Gearbox(**spec)
     except (TypeError, GearboxError) as exc:
@@ -186,7 +195,14 @@ def _time_grid(
     notes: list[str] = []
     if t.size < 2 or not np.all(np.isfinite(t)):
         raise ConvertError("the time column needs at least 2 finite values")
-    dt = np.diff(t)
+    with np.errstate(over="ignore"):
+        dt = np.diff(t)
+        span = t[-1] - t[0]
+    if not (np.all(np.isfinite(dt)) and np.isfinite(span)):
+        raise ConvertError(
+            f"the time column spans {t[0]:g} to {t[-1]:g}: a step between two rows is too "
+            "large for a float; check the time column and its time_units"
+        )
     if np.any(dt <= 0):
         k = int(np.flatnonzero(dt <= 0)[0])
         raise ConvertError(
