@@ -485,3 +485,44 @@ def test_a_dead_pool_worker_keeps_the_finished_rows(monkeypatch, tmp_path, pair)
         "a worker process died (BrokenProcessPool: A child process terminated abruptly); "
         "lower --workers or free memory"
     )
+
+
+@pytest.mark.skipif(
+    __import__("importlib").util.find_spec("distributed") is None, reason="needs distributed"
+)
+def test_scheduler_addresses_that_are_not_tcp_or_answer_junk(pair):
+    import socket
+    import threading
+
+    m, _ = pair
+    cli = CliRunner()
+    for address, why in (
+        ("tls://127.0.0.1:9", "TypeError: TLS expects a `ssl_context` argument"),
+        ("ucx://127.0.0.1:9", "TypeError: Can't instantiate abstract class UCXConnector"),
+    ):
+        line = one_error(cli.invoke(main, ["batch", str(m), "--scheduler", address]))
+        assert line.startswith(f"Error: cannot connect to the Dask scheduler at {address} ({why}")
+        assert line.endswith("orbitsr connects over tcp://HOST:PORT")
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(1)
+    port = server.getsockname()[1]
+
+    def junk() -> None:
+        conn, _ = server.accept()
+        with conn:
+            conn.sendall(b"\xff" * 64 + b"junk" * 1000)
+            time.sleep(3)
+
+    threading.Thread(target=junk, daemon=True).start()
+    try:
+        line = one_error(
+            cli.invoke(main, ["batch", str(m), "--scheduler", f"tcp://127.0.0.1:{port}"])
+        )
+    finally:
+        server.close()
+    assert line == (
+        f"Error: tcp://127.0.0.1:{port} answered, but not as a Dask scheduler (its reply does "
+        "not parse: ValueError): check the host and port"
+    )
+    assert "memory" not in line

@@ -317,21 +317,26 @@ def _dask(tasks: list[Task], address: str, progress: Progress | None) -> list[di
             "--scheduler needs Dask distributed: pip install 'orbitsr[distributed]'"
         )
     from distributed import Client
+    from distributed.comm.addressing import parse_address, parse_host_port
 
     try:
-        client = Client(address, timeout="10s")
+        protocol, location = parse_address(address)
+        if protocol in ("tcp", "tls"):
+            parse_host_port(location)
     except ValueError as exc:  # not an address at all
         raise OrbitsrError(
             f"--scheduler {address!r} is not a Dask scheduler address ({exc}): give one like "
             "tcp://10.0.0.5:8786"
         ) from exc
+    try:
+        client = Client(address, timeout="10s")
+    except (ValueError, MemoryError) as exc:  # a port that answers junk: it does not parse
+        raise OrbitsrError(
+            f"{address} answered, but not as a Dask scheduler (its reply does not parse: "
+            f"{type(exc).__name__}): check the host and port"
+        ) from exc
     except (OSError, TimeoutError) as exc:
         raise OrbitsrError(f"cannot reach the Dask scheduler at {address}: {exc}") from exc
-    except MemoryError as exc:  # a port that answers junk: a "message" of absurd length
-        raise OrbitsrError(
-            f"{address} answered, but not as a Dask scheduler (its reply does not parse): "
-            "check the host and port"
-        ) from exc
     except Exception as exc:  # tls:// without certificates, ucx:// without ucx, ...
         raise OrbitsrError(
             f"cannot connect to the Dask scheduler at {address} ({type(exc).__name__}: "
