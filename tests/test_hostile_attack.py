@@ -249,6 +249,16 @@ def test_an_output_that_is_a_fifo_is_refused_not_replaced(tmp_path, good):
     assert Path(out).is_fifo()
 
 
+@pytest.mark.skipif(not Path("/dev/null").exists(), reason="needs /dev/null")
+def test_an_output_that_is_a_device_is_refused_not_replaced(good):
+    result = CliRunner().invoke(main, ["inspect", str(good), "--json", "/dev/null"])
+    assert one_error(result) == (
+        "Error: /dev/null is a character device, not a regular file: orbitsr writes an output "
+        "as a new regular file and would replace it; give the name of a file to write"
+    )
+    assert Path("/dev/null").is_char_device()
+
+
 def test_one_file_as_two_outputs_is_refused(tmp_path, good):
     out = tmp_path / "x"
     result = CliRunner().invoke(
