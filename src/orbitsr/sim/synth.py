@@ -7,7 +7,7 @@ import os
 from pathlib import Path
 
 from orbitsr.exceptions import CaseError, OrbitsrError
-from orbitsr.io import write_run
+from orbitsr.io import write_run, write_text_atomic
 from orbitsr.sim.cases import load_case
 from orbitsr.sim.checks import check_size, check_value
 from orbitsr.sim.model import Case, Simulation
@@ -112,7 +112,7 @@ def synth(
     for out in (target, truth_file) if not overwrite else ():
         if os.path.lexists(out):  # both are checked: the pair is written whole or not at all
             raise OrbitsrError(f"{out} exists; pass --force to overwrite it")
-    from orbitsr.io.atomic import atomic_path, check_target
+    from orbitsr.io.atomic import check_target
 
     for out in (target, truth_path(target)):  # before the simulation, not after it
         check_target(out)
@@ -128,18 +128,17 @@ def synth(
         probe_noise_um=probe_noise_um,
     )
     result.run.name = str(target)
-    # The truth is written to its temporary file first and put in place last: a disk
-    # with no room for it, or a truth file that appeared meanwhile, leaves no run file.
+    # The pair is written whole or not at all: a truth that cannot be written (no room,
+    # or one that appeared meanwhile) takes the run file just written with it.
     # Without overwrite, neither replaces a file another synth wrote meanwhile.
-    text = json.dumps(result.truth, indent=2, sort_keys=True) + "\n"
-    written = False
+    write_run(result.run, target, truth=result.truth, exclusive=not overwrite)
     try:
-        with atomic_path(truth_file, exclusive=not overwrite) as tmp:
-            tmp.write_text(text, encoding="utf-8")
-            write_run(result.run, target, truth=result.truth, exclusive=not overwrite)
-            written = True
+        write_text_atomic(
+            truth_file,
+            json.dumps(result.truth, indent=2, sort_keys=True) + "\n",
+            exclusive=not overwrite,
+        )
     except BaseException:
-        if written:
-            target.unlink(missing_ok=True)
+        target.unlink(missing_ok=True)
         raise
     return result
