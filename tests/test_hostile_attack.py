@@ -302,7 +302,7 @@ def _speed(value: float):
         (
             lambda f: f["sun/y"].__setitem__(slice(3, 4), 1e300),
             "/sun/y holds 1e+300 m (first at index 3): no sun radial displacement, horizontal "
-            "is beyond 1 m; check the units attribute and the writer",
+            "is beyond 1000 m; check the units attribute and the writer",
         ),
     ],
 )

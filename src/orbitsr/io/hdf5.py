@@ -245,8 +245,8 @@ class _Reader:
             values = converted
         if path in VALUE_LIMITS and values.size and si_unit == VALUE_LIMITS[path][1]:
             limit, _ = VALUE_LIMITS[path]
-            with np.errstate(invalid="ignore"):
-                beyond = np.abs(values) > limit
+            with np.errstate(invalid="ignore"):  # Inf is the contract's own error, below
+                beyond = np.isfinite(values) & (np.abs(values) > limit)
             if beyond.any():
                 k = int(np.flatnonzero(beyond.ravel())[0])
                 raise self.fail(

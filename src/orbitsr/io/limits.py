@@ -27,11 +27,12 @@ __all__ = [
 # Hz: no probe samples slower than once in 1000 s or faster than 10 MHz. Beyond, a run's
 # length in seconds, its number of windows or its frequency grid overflow.
 SAMPLE_RATE_RANGE = (1e-3, 1e7)
-# The largest magnitude (SI units) a channel can hold: a sun orbit of a metre or a shaft
-# at 10^4 rad/s (95 000 rpm) is a unit slip or a broken writer, not a measurement.
+# The largest magnitude (SI units) a channel can hold: a sun orbit of a kilometre or a
+# shaft at 10^4 rad/s (95 000 rpm) is a broken writer, not a measurement. (Generous: the
+# contract takes any finite displacement; these only keep sums of squares finite.)
 VALUE_LIMITS: dict[str, tuple[float, str]] = {
-    "/sun/y": (1.0, "m"),
-    "/sun/z": (1.0, "m"),
+    "/sun/y": (1e3, "m"),
+    "/sun/z": (1e3, "m"),
     "/speed/main_shaft": (1e4, "rad/s"),
 }
 
