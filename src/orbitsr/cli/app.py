@@ -22,7 +22,6 @@ from typing import Any
 
 import click
 from rich.console import Console
-from rich.markup import escape
 
 from orbitsr import __version__
 from orbitsr.cli import errors
@@ -269,6 +268,8 @@ def _write_report(report_dir: str, run: Any, name: str | None = None, **parts: A
     One file per command (gap=... writes gap.html), so a discover report and a
     gap report of one run live side by side.
     """
+    from rich.markup import escape
+
     from orbitsr.report import write_report
 
     folder = Path(report_dir) if report_dir else Path("reports") / Path(run.name).stem

@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from rich.markup import escape
 
 from orbitsr.cli.app import (
     Positive,
@@ -56,6 +55,8 @@ def convert(
         orbitsr convert rig.csv --map rig.map.toml -o rig.h5
         orbitsr discover rig.h5
     """
+    from rich.markup import escape
+
     from orbitsr.convert import convert as run_convert
     from orbitsr.convert import load_map
     from orbitsr.io import write_run

@@ -6,7 +6,6 @@ from pathlib import Path
 from typing import Any
 
 import click
-from rich.markup import escape
 from rich.table import Table
 
 from orbitsr.cli.app import (
@@ -41,6 +40,8 @@ def inspect(run: Path, json_path: Path | None) -> None:
 
 
 def _render_inspect(info: dict[str, Any]) -> None:
+    from rich.markup import escape
+
     con = _console()
     gb = info["gearbox"]
     con.print(

@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from rich.markup import escape
 from rich.table import Table
 
 from orbitsr.cli.app import (
@@ -42,6 +41,8 @@ def loadshare(run: Path, json_path: Path | None, report_dir: str | None) -> None
     if json_path is not None:
         result.to_json(json_path)
     con = _console()
+    from rich.markup import escape
+
     table = Table(title=f"load share Kγ of {escape(doc['run'])}", title_justify="left")
     for col in ("planet", "bearing", "mean", "max", "min", "1p amplitude", "1p phase rad"):
         table.add_column(col, justify="left" if col in ("planet", "bearing") else "right")

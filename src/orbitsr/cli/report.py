@@ -6,7 +6,6 @@ from pathlib import Path
 
 import click
 from rich.console import Console
-from rich.markup import escape
 
 from orbitsr.cli.app import (
     _write_report,
@@ -59,6 +58,8 @@ def report(run: Path, report_dir: str, engine: str, seed: int, against: tuple[Pa
 
     loaded = open_run(run)
     others = [open_run(r) for r in against]
+    from rich.markup import escape
+
     with Console(stderr=True).status(f"discovering {escape(str(run))}", spinner="dots"):
         found = run_discovery(loaded, engine=engine, seed=seed)
         shares = load_share(loaded) if "/planet_bearing/tangential" in loaded else None

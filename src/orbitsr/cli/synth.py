@@ -7,7 +7,6 @@ from typing import Any
 
 import click
 from rich.console import Console
-from rich.markup import escape
 from rich.table import Table
 
 from orbitsr.cli.app import (
@@ -119,6 +118,8 @@ def synth(
         orbitsr synth grc-rated -o rated-dyn.h5 --fidelity dynamic --seconds 60
         orbitsr synth grc-flexible-model -o model.h5 --seed 3
     """
+    from rich.markup import escape
+
     from orbitsr import sim
 
     if list_:
@@ -147,6 +148,8 @@ def synth(
 
 
 def _render_truth(run: Any, truth: dict[str, Any], output: Path) -> None:
+    from rich.markup import escape
+
     from orbitsr.sim.synth import truth_path
 
     con = _console()
