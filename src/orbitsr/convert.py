@@ -27,15 +27,15 @@ channel names it sees.
 from __future__ import annotations
 
 import math
-import tomllib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from orbitsr.exceptions import GearboxError, RunFileError, did_you_mean
-from orbitsr.io.limits import gearbox_problem, not_a_regular_file
+from orbitsr.io.limits import gearbox_problem
 from orbitsr.io.sources import ConvertError, SourceTable, open_source
+from orbitsr.io.tomlfile import read_toml
 from orbitsr.run import CHANNELS, SOURCES, Gearbox, Run
 from orbitsr.suggest import suggest_map
 from orbitsr.units import QUANTITIES
@@ -61,16 +61,7 @@ MAX_GRID_FACTOR = 10
 
 def load_map(path: str | Path) -> dict[str, Any]:
     """Read a map file (TOML)."""
-    p = Path(path)
-    kind = not_a_regular_file(p)
-    if kind:
-        raise ConvertError(f"{p}: is {kind}, not a regular file: expected a TOML map file")
-    try:
-        return tomllib.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConvertError(f"{p}: cannot be read ({exc.strerror or exc})") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ConvertError(f"{p}: is not valid TOML ({exc})") from exc
+    return read_toml(path, "a TOML map file", ConvertError)
 
 
 def _kind(value: Any) -> str:
@@ -146,6 +137,15 @@ def _gearbox(spec: dict[str, Any]) -> Gearbox:
         raise ConvertError(f"map [gearbox] {too_far}")
     if "pressure_angle_deg" in spec:
         _number("[gearbox] pressure_angle_deg", spec["pressure_angle_deg"])
+    for key in ("planet_angles_deg", "planet_names"):
+        if key in spec and not isinstance(spec[key], list):
+            raise ConvertError(
+                f"map [gearbox] {key} = {spec[key]!r} is {_kind(spec[key])}: expected an array"
+            )
+    for angle in spec.get("planet_angles_deg", []):
+        _number("[gearbox] planet_angles_deg", angle)
+    for planet in spec.get("planet_names", []):
+        _text("[gearbox] planet_names", planet)
     try:
         return Gearbox(**spec)
     except (TypeError, GearboxError) as exc:
@@ -195,7 +195,14 @@ def _time_grid(
     notes: list[str] = []
     if t.size < 2 or not np.all(np.isfinite(t)):
         raise ConvertError("the time column needs at least 2 finite values")
-    dt = np.diff(t)
+    with np.errstate(over="ignore"):
+        dt = np.diff(t)
+        span = t[-1] - t[0]
+    if not (np.all(np.isfinite(dt)) and np.isfinite(span)):
+        raise ConvertError(
+            f"the time column spans {t[0]:g} to {t[-1]:g}: a step between two rows is too "
+            "large for a float; check the time column and its time_units"
+        )
     if np.any(dt <= 0):
         k = int(np.flatnonzero(dt <= 0)[0])
         raise ConvertError(

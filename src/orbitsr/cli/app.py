@@ -15,6 +15,7 @@ import signal
 import sys
 import threading
 import traceback
+import warnings
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -106,8 +107,32 @@ class Positive(click.FloatRange):
         return number
 
 
+def _report_files(ctx: click.Context, inputs: list[Path]) -> list[Path]:
+    """The files ``--report DIR`` (or ``report -o DIR``) would write or rename."""
+    folder = ctx.params.get("report_dir")
+    if folder is None or not inputs:
+        return []
+    from orbitsr.report import REPORT_FILES
+
+    where = Path(folder) if folder else Path("reports") / inputs[0].stem
+    return [where / name for name in REPORT_FILES]
+
+
+def _special_output(out: Path) -> None:
+    """Refuse an output that exists and is a device, a FIFO or a socket."""
+    from orbitsr.io.guard import input_problem
+
+    if os.path.lexists(out) and not out.is_dir():
+        problem = input_problem(out, "a file")
+        if problem:
+            raise OrbitsrError(
+                f"{out} {problem.split(':')[0]}: orbitsr writes an output as a new regular "
+                "file and would replace it; give the name of a file to write"
+            )
+
+
 class _Guarded(click.Command):
-    """Refuses, before anything runs, an output that would overwrite one of the inputs."""
+    """Refuses, before anything runs, an output that is an input, another output or special."""
 
     def invoke(self, ctx: click.Context) -> Any:
         inputs = [p for name in INPUT_PARAMS for p in _paths(ctx.params.get(name))]
@@ -123,6 +148,22 @@ class _Guarded(click.Command):
                         f"{out} is also an input of this command ({src}): refusing to overwrite "
                         "it, even with --force. Write the output to another file"
                     )
+        for out in _report_files(ctx, inputs):
+            for src in inputs:
+                if _same(out, src):
+                    raise click.UsageError(
+                        f"the report would write {out}, which is an input of this command "
+                        f"({src}): refusing to overwrite it. Write the report to another "
+                        "folder, or rename the input"
+                    )
+        for k, out in enumerate(outputs):
+            _special_output(out)
+            for other in outputs[:k]:
+                if _same(out, other):
+                    raise click.UsageError(
+                        f"{out} is given as two outputs ({other}): one would replace the "
+                        "other. Give each output its own file"
+                    )
         return super().invoke(ctx)
 
 
@@ -137,6 +178,10 @@ class _Group(click.Group):
         previous = {sig: signal.signal(sig, _interrupted) for sig in signals}
         if main_thread and hasattr(signal, "SIGXFSZ"):  # a file-size limit: EFBIG, not death
             previous[signal.SIGXFSZ] = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        quiet = warnings.catch_warnings()
+        quiet.__enter__()
+        if not ctx.params.get("debug"):  # numpy's RuntimeWarnings are not the user's business
+            warnings.simplefilter("ignore", RuntimeWarning)
         try:
             return super().invoke(ctx)
         except (click.exceptions.Exit, click.exceptions.Abort, click.ClickException):
@@ -158,6 +203,7 @@ class _Group(click.Group):
                 "please report it",
             )
         finally:
+            quiet.__exit__(None, None, None)
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
 
@@ -212,6 +258,7 @@ def _write_report(report_dir: str, run: Any, name: str | None = None, **parts: A
     gap report of one run live side by side.
     """
     from rich.console import Console
+    from rich.markup import escape
 
     from orbitsr.report import write_report
 
@@ -219,7 +266,10 @@ def _write_report(report_dir: str, run: Any, name: str | None = None, **parts: A
     command = " ".join(["orbitsr", *sys.argv[1:]])
     with Console(stderr=True).status("writing the report", spinner="dots"):
         path = write_report(folder, run, command=command, name=name, **parts)
-    _console().print(f"report: [bold]{path}[/bold] (all reports: {path.parent / 'index.html'})")
+    _console().print(
+        f"report: [bold]{escape(str(path))}[/bold] "
+        f"(all reports: {escape(str(path.parent / 'index.html'))})"
+    )
 
 
 class _EngineLines(logging.Handler):

@@ -65,7 +65,9 @@ def compare(
     doc = result.to_dict()
     con = _console()
     con.print(f"[bold]{escape(headline.comparison(doc))}[/bold]")
-    table = Table(title=f"amplitude µm (% change from {doc['baseline']})", title_justify="left")
+    table = Table(
+        title=f"amplitude µm (% change from {escape(doc['baseline'])})", title_justify="left"
+    )
     table.add_column("component", no_wrap=True)
     for r in doc["runs"]:
         table.add_column(escape(r["label"]), justify="right", no_wrap=True)

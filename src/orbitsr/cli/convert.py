@@ -55,6 +55,8 @@ def convert(
         orbitsr convert rig.csv --map rig.map.toml -o rig.h5
         orbitsr discover rig.h5
     """
+    from rich.markup import escape
+
     from orbitsr.convert import convert as run_convert
     from orbitsr.convert import load_map
     from orbitsr.io import write_run
@@ -71,8 +73,9 @@ def convert(
     write_run(run, output, exclusive=not force)
     con = _console()
     con.print(
-        f"wrote [bold]{output}[/bold]: {run.n_samples} samples at {run.sample_rate_hz:g} Hz, "
+        f"wrote [bold]{escape(str(output))}[/bold]: {run.n_samples} samples at "
+        f"{run.sample_rate_hz:g} Hz, "
         f"channels {', '.join(run.data)}"
     )
     for note in notes:
-        con.print(f"note: {note}")
+        con.print(f"note: {escape(note)}")

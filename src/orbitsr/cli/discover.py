@@ -95,8 +95,10 @@ def discover(
             f"{run} lasts {n / rate:g} s, more than --max-seconds {max_seconds:g}: discover it "
             f"in windows with `orbitsr batch {run} --window 600`, or raise --max-seconds"
         )
+    from rich.markup import escape
+
     loaded = open_run(run)
-    with engine_status(f"discovering {run} with {engine}"):
+    with engine_status(f"discovering {escape(str(run))} with {escape(engine)}"):
         result = run_discovery(
             loaded, engine=engine, max_terms=max_terms, seed=seed, time_budget_s=budget
         )
@@ -120,8 +122,8 @@ def _render_discovery(result: Any) -> None:
     alpha = result.kinematics.gearbox.pressure_angle_deg
 
     con.print(f"[bold]{escape(doc['run'])}[/bold]: the sun's orbit ({doc['engine']} engine)")
-    con.print(f"[bold]z[/bold] = {doc['equation']['z']}")
-    con.print(f"[bold]y[/bold] = {doc['equation']['y']}")
+    con.print(f"[bold]z[/bold] = {escape(doc['equation']['z'])}")
+    con.print(f"[bold]y[/bold] = {escape(doc['equation']['y'])}")
     con.print(
         f"[bold]R² = {doc['r2']:.4f}[/bold] (z {doc['r2_z']:.4f}, y {doc['r2_y']:.4f}); "
         f"residual σ = {doc['noise_m'] * 1e6:.3f} µm per channel"
@@ -217,7 +219,7 @@ def _render_discovery(result: Any) -> None:
     con.print(fit(terms, con))
     con.print("fwd, bwd: forward and backward whirl amplitude; phase of the forward whirl, rad")
     for line in nearest:
-        con.print(f"  {line}")
+        con.print(f"  {escape(line)}")
     for note in doc["notes"]:
-        con.print(f"note: {note}")
+        con.print(f"note: {escape(note)}")
     con.print(f"[dim]{doc['engine']} engine, {doc['provenance']['seconds']:.2f} s[/dim]")

@@ -127,6 +127,10 @@ def gap(
         )
     held = [(open_run(a), open_run(b)) for a, b in heldout]
     extra = [(open_run(a), open_run(b)) for a, b in train_extra]
+    if held or extra:
+        from orbitsr.repeats import refuse_repeated_pairs
+
+        refuse_repeated_pairs(listed[0], held, extra)  # no training pair held out
     status = Console(stderr=True).status("diagnosing the gap", spinner="dots")
 
     def progress(stage: str, done: int, total: int) -> None:

@@ -30,6 +30,12 @@ def interrupted(signum: int, frame: Any) -> None:
     atomic = sys.modules.get("orbitsr.io.atomic")
     if atomic is not None:
         atomic.remove_partial_files()
+    if "multiprocessing" in sys.modules:  # batch's pool workers must not outlive it
+        import multiprocessing
+
+        for child in multiprocessing.active_children():
+            with contextlib.suppress(OSError, ValueError):
+                child.kill()
     # stderr closed, or interrupted in the middle of its own write: the exit code says it
     with contextlib.suppress(Exception):
         sys.stderr.write("Interrupted\n")

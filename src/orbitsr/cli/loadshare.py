@@ -53,8 +53,8 @@ def loadshare(run: Path, json_path: Path | None, report_dir: str | None) -> None
         for r in doc["rows"]:
             k = doc["kgamma"][p][r]
             table.add_row(
-                p,
-                r,
+                escape(p),
+                escape(r),
                 f"{k['mean']:.4f}",
                 f"{k['max']:.4f}",
                 f"{k['min']:.4f}",
@@ -63,7 +63,7 @@ def loadshare(run: Path, json_path: Path | None, report_dir: str | None) -> None
             )
         k = doc["kgamma_planet"][p]
         table.add_row(
-            p,
+            escape(p),
             "[bold]planet (ISO)[/bold]",
             f"{k['mean']:.4f}",
             f"{k['max']:.4f}",
@@ -74,6 +74,6 @@ def loadshare(run: Path, json_path: Path | None, report_dir: str | None) -> None
     con.print(fit(table, con))
     if doc["upwind_over_downwind"] is not None:
         con.print(f"upwind rows carry {doc['upwind_over_downwind']:.3f}× the downwind rows")
-    con.print(f"worst planet: {doc['worst_planet']}")
+    con.print(f"worst planet: {escape(str(doc['worst_planet']))}")
     if report_dir is not None:
         _write_report(report_dir, loaded, "loadshare", loadshare=result)

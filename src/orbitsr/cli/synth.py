@@ -142,6 +142,10 @@ def synth(
         orbitsr synth grc-rated -o rated-dyn.h5 --fidelity dynamic --seconds 60
         orbitsr synth grc-flexible-model -o model.h5 --seed 3
     """
+    from rich.markup import escape
+
+    from orbitsr import sim
+
     if list_:
         rows = [[name, text] for name, text in builtin_cases().items()]
         click.echo(plain_table("simulation cases", ["case", "what"], rows))
@@ -150,10 +154,8 @@ def synth(
         raise click.UsageError("give a CASE and -o OUTPUT (or --list to see the cases)")
     from rich.console import Console
 
-    from orbitsr import sim
-
     con = Console(stderr=True)
-    with con.status(f"simulating {case}", spinner="dots"):
+    with con.status(f"simulating {escape(case)}", spinner="dots"):
         result = sim.synth(
             case,
             output,
@@ -168,14 +170,16 @@ def synth(
 
 
 def _render_truth(run: Any, truth: dict[str, Any], output: Path) -> None:
+    from rich.markup import escape
     from rich.table import Table
 
     from orbitsr.sim.synth import truth_path
 
     con = _console()
     con.print(
-        f"wrote [bold]{output}[/bold]: {run.n_samples} samples at {run.sample_rate_hz:g} Hz "
-        f"({run.duration_s:g} s), truth in {truth_path(output)}"
+        f"wrote [bold]{escape(str(output))}[/bold]: {run.n_samples} samples at "
+        f"{run.sample_rate_hz:g} Hz ({run.duration_s:g} s), truth in "
+        f"{escape(str(truth_path(output)))}"
     )
     table = Table(title="sun motion each source should produce", title_justify="left")
     for col in ("source", "component", "Hz", "forward µm", "backward µm"):
