@@ -131,11 +131,11 @@ def _rms(x: np.ndarray) -> float:
     return float(math.sqrt(np.mean(x**2))) if x.size else 0.0
 
 
-def _rms_se(x: np.ndarray) -> float:
+def _rms_se(x: np.ndarray) -> float | None:
     """Standard error of an RMS over points (delta method on the mean square)."""
     n = x.size
     if n < 2:
-        return float("nan")
+        return None  # one point has no scatter to judge by
     r = _rms(x)
     if r == 0:
         return 0.0

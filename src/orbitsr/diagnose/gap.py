@@ -314,7 +314,8 @@ def _answer(
     top = sorted(sel.effect_probability.items(), key=lambda kv: -kv[1])
     below = [{"effect": e, "probability": p} for e, p in top if p < threshold and p >= 0.05]
     b, a, base = tot["before_m"], tot["after_m"], tot["baseline_after_m"]
-    se = math.hypot(tot.get("after_se_m") or 0.0, tot.get("baseline_after_se_m") or 0.0)
+    ses = [tot.get("after_se_m"), tot.get("baseline_after_se_m")]
+    se = math.hypot(*[x if x is not None and math.isfinite(x) else 0.0 for x in ses])
     baseline_wins = base < a - BASELINE_WINS_SE * se
     if baseline_wins:
         notes.append(
@@ -447,7 +448,7 @@ def gap(
     ]
     fits = sum(1 for _ in ev._fits)
     design_doc = {
-        "kind": des.name,
+        "kind": "split in time" if kind == "split in time" else des.name,
         "points": len(des.folds) if kind == "campaign" else len(decomposed),
         "folds": [
             {"fit": [decomposed[i].label for i in t], "judge": [decomposed[i].label for i in h]}

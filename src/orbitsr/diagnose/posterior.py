@@ -170,7 +170,8 @@ class _Search:
             return True  # a correction of under half the model's own line: a resize
         g = np.vdot(sv, cv) / s2
         r2 = 1.0 - float(np.sum(np.abs(cv - g * sv) ** 2)) / cc
-        return r2 >= RESIZED_R2
+        # a correction larger than the model's own line adds more than it resizes
+        return r2 >= RESIZED_R2 and abs(g) <= 1.0
 
     def greedy(self, start: Model, pool: list[Cause], limit: int = 4) -> Scored:
         """Add causes from ``pool`` while the score improves (at most ``limit``)."""

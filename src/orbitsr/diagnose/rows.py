@@ -95,7 +95,7 @@ def _parameters(scored: Scored, cause: Cause) -> dict[str, Any]:
         value, se = raw[name]
         if name == "gain_minus_1":
             out["gain"] = _param(1.0 + value, se, "1", offset=1.0)
-            out["gain"]["display"] = "gain " + display(value, se, "1") + " from 1"
+            out["gain"]["display"] = display(value, se, "1") + " from 1"
         elif name == "gain":
             out["gain"] = _param(value, se, "1", offset=1.0)
         else:
