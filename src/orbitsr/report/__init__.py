@@ -63,6 +63,8 @@ _ANSWER = {
     "compare": "compare",
     "loadshare": "loadshare",
     "batch": "batch",
+    "gap": "gap",
+    "laws": "laws",
 }
 # Reports in the order the index lists them; other HTML files follow by name.
 _ORDER = ("report", "discover", "gap", "loadshare", "compare", "batch", "laws")

@@ -445,12 +445,13 @@ def gap_bars(where: list[dict[str, Any]]) -> str:
     )
     ax.set_yticks(y, names)
     ax.set_xscale("symlog", linthresh=0.1)
+    ax.set_xlim(left=0.0)  # an absolute difference: no negative ticks
     ax.set_xlabel("|measured − simulated| µm (error bar: 2 SE)")
     from matplotlib.patches import Patch
 
     handles = [Patch(color=c, label=k.replace("_", " ")) for k, c in _STATUS_COLOR.items()]
-    ax.legend(handles=handles, fontsize=7, loc="lower right")
-    ax.set_title("where the model departs (first training pair)")
+    ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax.set_title("where the model departs (first pair)")
     return svg(fig)
 
 

@@ -363,10 +363,14 @@ def _gap(inp: ReportInputs) -> dict[str, Any] | None:
         orbit = figures.heldout_orbits(pairs[held[0]], ev.corrected(fit, held[0]))
     a = doc["answer"]
     names = ", ".join(m["effect"] for m in a["missing_effects"]) or "no catalogued missing effect"
+    title = (
+        f"{names}: orbit gap {a['before_m'] * 1e6:.2f} → {a['after_m'] * 1e6:.2f} µm "
+        f"({a['figure']} figure)"
+    )
     return {
         "doc": doc,
-        "title": f"{names}: orbit gap {a['before_m'] * 1e6:.2f} → {a['after_m'] * 1e6:.2f} µm "
-        f"({a['figure']} figure)",
+        "title": title,
+        "headline": f"Sim-to-real gap: {title}",
         "where": sorted(departs, key=lambda w: -w["difference_m"])[:16],
         "figure": figures.gap_bars(first),
         "budget": budget_bars(doc["budget"]),
@@ -443,8 +447,16 @@ def _laws(inp: ReportInputs) -> dict[str, Any] | None:
                 "rows": [d["data"][i] for i in order],
             }
         )
+    found = [d for d in doc["laws"] if d.get("law_um")]
+    head = (
+        f"Laws across {len(doc['runs'])} runs: "
+        + "; ".join(f"{d['component']} = {d['law_um']}" for d in found[:3])
+        if found
+        else f"Laws across {len(doc['runs'])} runs: no component varies beyond its SEs"
+    )
     return {
         "doc": doc,
+        "headline": head,
         "laws": laws,
         "names": names,
         "legend": legend(names),
