@@ -166,23 +166,26 @@ def test_scheduler_addresses_that_are_not_tcp_or_answer_junk(pair):
 
     m, _ = pair
     cli = CliRunner()
-    for address, why in (
-        ("tls://127.0.0.1:9", "TypeError: TLS expects a `ssl_context` argument"),
-        ("ucx://127.0.0.1:9", "TypeError: Can't instantiate abstract class UCXConnector"),
-    ):
+    # what Dask raises inside differs by version and by what is installed (ucx): the
+    # message names the address and the fix, whatever the library's own words
+    for address in ("tls://127.0.0.1:9", "ucx://127.0.0.1:9"):
         line = one_error(cli.invoke(main, ["batch", str(m), "--scheduler", address]))
-        assert line.startswith(f"Error: cannot connect to the Dask scheduler at {address} ({why}")
+        assert line.startswith(f"Error: cannot connect to the Dask scheduler at {address} (")
         assert line.endswith("orbitsr connects over tcp://HOST:PORT")
     server = socket.socket()
     server.bind(("127.0.0.1", 0))
     server.listen(1)
     port = server.getsockname()[1]
 
-    def junk() -> None:
-        conn, _ = server.accept()
-        with conn:
-            conn.sendall(b"\xff" * 64 + b"junk" * 1000)
-            time.sleep(3)
+    def junk() -> None:  # every connection (the reachability probe's, then Dask's)
+        while True:
+            try:
+                conn, _ = server.accept()
+            except OSError:
+                return
+            with conn:
+                conn.sendall(b"\xff" * 64 + b"junk" * 1000)
+                time.sleep(0.5)
 
     threading.Thread(target=junk, daemon=True).start()
     try:
@@ -191,8 +194,10 @@ def test_scheduler_addresses_that_are_not_tcp_or_answer_junk(pair):
         )
     finally:
         server.close()
-    assert line == (
+    # Dask's parser raises ValueError or AssertionError on junk, by version
+    assert line.startswith(
         f"Error: tcp://127.0.0.1:{port} answered, but not as a Dask scheduler (its reply does "
-        "not parse: ValueError): check the host and port"
+        "not parse: "
     )
+    assert line.endswith("): check the host and port")
     assert "memory" not in line

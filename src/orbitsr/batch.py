@@ -301,16 +301,22 @@ def _local(tasks: list[Task], workers: int, progress: Progress | None) -> list[d
             if progress:
                 progress(k + 1, len(tasks))
         return [r for r in results if r is not None]
+    broken: BaseException | None = None
     try:
         with ProcessPoolExecutor(max_workers=workers, initializer=_one_thread) as pool:
             futures = {pool.submit(run_task, t): k for k, t in enumerate(tasks)}
             for done, fut in enumerate(as_completed(futures), 1):
-                results[futures[fut]] = fut.result()
+                try:  # one future at a time: a dead worker's task never hides a finished one
+                    results[futures[fut]] = fut.result()
+                except (BrokenProcessPool, BlockingIOError) as exc:
+                    broken = exc
                 if progress:
                     progress(done, len(tasks))
     except (BrokenProcessPool, BlockingIOError) as exc:
+        broken = exc
+    if broken is not None:
         # a worker killed (out of memory, a process limit): keep what finished
-        why = f"a worker process died ({type(exc).__name__}: {exc})"
+        why = f"a worker process died ({type(broken).__name__}: {broken})"
         for k, t in enumerate(tasks):
             if results[k] is None:
                 results[k] = _failed_row(t, why + "; lower --workers or free memory")
@@ -337,7 +343,7 @@ def _dask(
         raise OrbitsrError(
             "--scheduler needs Dask distributed: pip install 'orbitsr[distributed]'"
         )
-    probe_scheduler(address, connect_timeout_s)
+    # batch() has probed the scheduler before reading any run (cluster.probe_scheduler)
     from distributed import Client
     from distributed.comm.addressing import parse_address, parse_host_port
 
@@ -359,6 +365,17 @@ def _dask(
         ) from exc
     except (OSError, TimeoutError) as exc:
         raise OrbitsrError(f"cannot reach the Dask scheduler at {address}: {exc}") from exc
+    except AssertionError as exc:
+        if protocol != "tcp":
+            raise OrbitsrError(
+                f"cannot connect to the Dask scheduler at {address} (AssertionError: {exc}): "
+                "orbitsr connects over tcp://HOST:PORT"
+            ) from exc
+        # the tcp probe had an answer: Dask's frame parser asserting on it is junk, too
+        raise OrbitsrError(
+            f"{address} answered, but not as a Dask scheduler (its reply does not parse: "
+            "AssertionError): check the host and port"
+        ) from exc
     except Exception as exc:  # tls:// without certificates, ucx:// without ucx, ...
         raise OrbitsrError(
             f"cannot connect to the Dask scheduler at {address} ({type(exc).__name__}: "

@@ -142,17 +142,16 @@ def synth(
         orbitsr synth grc-rated -o rated-dyn.h5 --fidelity dynamic --seconds 60
         orbitsr synth grc-flexible-model -o model.h5 --seed 3
     """
-    from rich.markup import escape
-
-    from orbitsr import sim
-
-    if list_:
+    if list_:  # answers from cases.toml: no simulator, numpy or rich imported
         rows = [[name, text] for name, text in builtin_cases().items()]
         click.echo(plain_table("simulation cases", ["case", "what"], rows))
         return
     if case is None or output is None:
         raise click.UsageError("give a CASE and -o OUTPUT (or --list to see the cases)")
     from rich.console import Console
+    from rich.markup import escape
+
+    from orbitsr import sim
 
     con = Console(stderr=True)
     with con.status(f"simulating {escape(case)}", spinner="dots"):
