@@ -7,14 +7,12 @@ the timeouts here only catch a hang (a search that ignores the signal).
 
 from __future__ import annotations
 
-import _thread
 import importlib.util
 import itertools
 import logging
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -166,23 +164,43 @@ def short_run():
     return simulate(load_case("grc-rated"), seconds=60.0, probe_noise_um=0.0).run
 
 
-@requires_operon
-def test_an_operon_search_in_the_library_raises_keyboardinterrupt_and_stops(short_run):
-    from orbitsr.discovery import discover
-    from orbitsr.search import OperonSearch
+_NOTEBOOK_INTERRUPT = """
+import _thread, threading, time
+from orbitsr.discovery import discover
+from orbitsr.search import OperonSearch
+from orbitsr.sim import load_case, simulate
 
-    # what Ctrl-C does to a notebook: KeyboardInterrupt in the main thread, mid-search
-    timer = threading.Timer(1.0, _thread.interrupt_main)
-    timer.start()
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            discover(short_run, engine=OperonSearch(generations=100_000, population_size=200))
-    finally:
-        timer.cancel()
+run = simulate(load_case("grc-rated"), seconds=60.0, probe_noise_um=0.0).run
+timer = threading.Timer(1.0, _thread.interrupt_main)
+timer.start()
+try:
+    discover(run, engine=OperonSearch(generations=100_000, population_size=200))
+    print("NOT INTERRUPTED")
+except KeyboardInterrupt:
     workers = [t for t in threading.enumerate() if t.name.startswith("operon-")]
     for t in workers:  # the search stops at its next generation, not after 100 000
-        t.join(HANG)
-    assert not any(t.is_alive() for t in workers)
+        t.join(300)
+    print("STOPPED" if not any(t.is_alive() for t in workers) else "STILL RUNNING")
+"""
+
+
+@requires_operon
+def test_an_operon_search_in_the_library_raises_keyboardinterrupt_and_stops():
+    """What Ctrl-C does to a notebook: KeyboardInterrupt in the main thread, mid-search.
+
+    In a fresh interpreter: in the test session, earlier tests' Operon runs and signal
+    handling make the search's timing (and so where the interrupt lands) depend on order.
+    """
+    out = subprocess.run(
+        [sys.executable, "-c", _NOTEBOOK_INTERRUPT],
+        capture_output=True,
+        text=True,
+        timeout=HANG,
+    )
+    # (the interpreter's exit after it may abort in pyoperon's C++ teardown, "terminate
+    # called without an active exception": what is tested is the interrupt and the stop)
+    lines = out.stdout.strip().splitlines()
+    assert lines and lines[-1] == "STOPPED", out.stdout + out.stderr[-2000:]
 
 
 @requires_operon
