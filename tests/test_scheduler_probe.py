@@ -68,17 +68,22 @@ def test_a_server_that_speaks_first_passes():
     with _listener() as s:
         port = s.getsockname()[1]
 
+        greeted = []
+
         def greet() -> None:
             conn, _ = s.accept()
             conn.sendall(b"\x00")
+            greeted.append(True)
             conn.close()
 
         t = threading.Thread(target=greet)
         t.start()
-        probe_scheduler(f"tcp://127.0.0.1:{port}", 5.0)
+        assert probe_scheduler(f"tcp://127.0.0.1:{port}", 5.0) is None  # no OrbitsrError
         t.join()
+        assert greeted == [True]  # the probe really connected and read the greeting
 
 
 @pytest.mark.parametrize("address", ["garbage", "tls://127.0.0.1:1", "inproc://x", "tcp://h:port"])
 def test_addresses_it_cannot_probe_are_left_to_the_client(address):
-    probe_scheduler(address, 0.1)  # the client's own error names these
+    # no OrbitsrError and no connection attempt: the client's own error names these
+    assert probe_scheduler(address, 0.1) is None
