@@ -111,7 +111,6 @@ def test_a_lost_cluster_keeps_the_finished_rows_and_names_the_others(
                 p.send_signal(signal.SIGKILL)
             killed.append(done)
 
-    t0 = time.monotonic()
     result = batch([str(long_run)], window_s=30.0, scheduler=address, progress=tick)
     assert killed  # (the batch's own 30 s workerless limit ends it; no clock asserted)
     assert len(result.rows) == 20
