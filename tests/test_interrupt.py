@@ -122,6 +122,28 @@ def test_every_command_is_covered():
     }
 
 
+@pytest.mark.parametrize("module", ["orbitsr.io.atomic", "multiprocessing"])
+def test_an_interrupt_while_a_module_is_half_imported_exits_130(monkeypatch, capsys, module):
+    """The handler's clean-up finds a module in ``sys.modules`` whose functions are not
+    defined yet (the signal landed inside its import: CI saw an AttributeError, exit 2)."""
+    import types
+
+    from orbitsr.cli import interrupt
+
+    monkeypatch.setitem(sys.modules, module, types.ModuleType(module))
+    codes: list[int] = []
+
+    def _exit(code: int) -> None:
+        codes.append(code)
+        raise SystemExit(code)
+
+    monkeypatch.setattr(interrupt.os, "_exit", _exit)
+    with pytest.raises(SystemExit):
+        interrupt.interrupted(signal.SIGINT, None)
+    assert codes == [130]
+    assert capsys.readouterr().err == "Interrupted\n"
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("after_s", [0.1, 0.3, 1.0])
 @pytest.mark.parametrize("command", sorted(main.commands))

@@ -26,14 +26,16 @@ def interrupted(signum: int, frame: Any) -> None:
     because a search running in a worker thread (Operon) ends with the process.
     """
     # only a command that has started writing has loaded the writer (and its h5py):
-    # an interrupt during start-up has nothing to remove and must not import it
-    atomic = sys.modules.get("orbitsr.io.atomic")
-    if atomic is not None:
-        atomic.remove_partial_files()
-    if "multiprocessing" in sys.modules:  # batch's pool workers must not outlive it
-        import multiprocessing
-
-        for child in multiprocessing.active_children():
+    # an interrupt during start-up has nothing to remove and must not import it. The
+    # signal can land while either module is half-imported (in sys.modules, its
+    # functions not yet defined): then nothing has been written or started by it.
+    remove = getattr(sys.modules.get("orbitsr.io.atomic"), "remove_partial_files", None)
+    if remove is not None:
+        remove()
+    # batch's pool workers must not outlive it
+    children = getattr(sys.modules.get("multiprocessing"), "active_children", None)
+    if children is not None:
+        for child in children():
             with contextlib.suppress(OSError, ValueError):
                 child.kill()
     # stderr closed, or interrupted in the middle of its own write: the exit code says it
