@@ -117,12 +117,15 @@ class Evaluator:
         self.pairs, self.ctx = pairs, ctx
         self.obs = [self._observe(p) for p in pairs]
         self._cols: dict[tuple[str, int], np.ndarray] = {}
-        self._fits: dict[tuple[frozenset[str], tuple[int, ...]], Fit] = {}
+        self._fits: dict[tuple[frozenset[str], tuple[int, ...], Any], Fit] = {}
         self._angles: dict[tuple[str, tuple[int, ...]], np.ndarray] = {}
         self._start: dict[tuple[int, ...], tuple[float, float, float]] = {}
         # the pairs an angle offset's grid search runs on (set per design)
         self.anchor: tuple[int, ...] | None = None
         self._combo: dict[tuple[frozenset[str], tuple[int, ...]], np.ndarray] = {}
+        self._last_key: tuple[frozenset[str], bytes] | None = None
+        self._last: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._static: dict[tuple[int, ...], tuple[np.ndarray, ...]] = {}
 
     def _observe(self, p: Pair) -> _Obs:
         keys = [
@@ -155,7 +158,20 @@ class Evaluator:
         return np.stack([self._vector(c, i) for c in cols], axis=1)
 
     def system(self, model: Model, i: int, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(target, columns) of pair ``i``, unweighted, for nonlinear parameters ``x``."""
+        """(target, columns) of pair ``i``, unweighted, for nonlinear parameters ``x``.
+
+        The last model's systems are kept: scoring one model fits it on every fold,
+        which asks for each pair's system once per fold it is in.
+        """
+        key = (model_key(model), x.tobytes())
+        if key != self._last_key:
+            self._last_key, self._last = key, {}
+        got = self._last.get(i)
+        if got is None:
+            got = self._last[i] = self._build_system(model, i, x)
+        return got
+
+    def _build_system(self, model: Model, i: int, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         p, o = self.pairs[i], self.obs[i]
         s = p.simulated.phasor
         nl = next((c for c in model if c.nonlinear), None)
@@ -193,15 +209,18 @@ class Evaluator:
         fit is dominated by the largest lines and leaves the small ones no
         allowance), inflated by n/(n − p) for the parameters fitted.
         """
-        r2, v, sz, le = [], [], [], []
-        for r, i in zip(resid, train, strict=True):
-            o = self.obs[i]
-            a2 = np.abs(r) ** 2
-            r2.append(a2[o.orbit])
-            v.append(o.var[o.orbit])
-            sz.append(o.s2[o.orbit])
-            le.append(a2[~o.orbit] / 2 - o.var[~o.orbit])
-        rr, vv, ss, ll = (np.concatenate(x) for x in (r2, v, sz, le))
+        if train not in self._static:
+            obs = [self.obs[i] for i in train]
+            self._static[train] = (
+                np.concatenate([o.var[o.orbit] for o in obs]),
+                np.concatenate([o.s2[o.orbit] for o in obs]),
+                np.concatenate([o.var[~o.orbit] for o in obs]),
+            )
+        vv, ss, lv = self._static[train]
+        a2 = [np.abs(r) ** 2 for r in resid]
+        rr = np.concatenate([a[self.obs[i].orbit] for a, i in zip(a2, train, strict=True)])
+        ll = np.concatenate([a[~self.obs[i].orbit] for a, i in zip(a2, train, strict=True)])
+        ll = ll / 2 - lv
         n_real = 2 * (rr.size + ll.size)
         inflate = n_real / max(n_real - n_params, 1)
         scale = max(float(np.mean(rr)) / 2, VAR_FLOOR)
@@ -213,13 +232,15 @@ class Evaluator:
         # Fisher scoring from the moments estimate, kept non-negative
         theta = np.maximum(optimize.nnls(x, rs / 2 - vs)[0], 1e-3)
         for _ in range(SCORING_STEPS):
-            var = np.maximum(vs + x @ theta, 1e-12)
-            g = x.T @ (rs / (2 * var**2) - 1 / var)
-            info = (x / var[:, None] ** 2).T @ x
-            try:
-                step = np.linalg.solve(info, g)
-            except np.linalg.LinAlgError:
+            var = np.maximum(vs + theta[0] + theta[1] * sn, 1e-12)
+            w1, w2 = 1 / var, 1 / var**2
+            e = rs * w2 / 2 - w1
+            g0, g1 = float(e.sum()), float(e @ sn)
+            i00, i01, i11 = float(w2.sum()), float(w2 @ sn), float(w2 @ sn**2)
+            det = i00 * i11 - i01 * i01
+            if not det > 1e-300 * max(i00 * i11, 1e-300):
                 break
+            step = np.array([i11 * g0 - i01 * g1, i00 * g1 - i01 * g0]) / det
             theta = np.maximum(theta + step, 0.0)
             if np.all(np.abs(step) <= 1e-4 * (np.abs(theta) + 1e-6)):
                 break
@@ -333,10 +354,13 @@ class Evaluator:
 
     def fit(self, model: Model, train: tuple[int, ...]) -> Fit:
         """``model`` fitted on the pairs ``train``, its model error with it."""
-        key = (model_key(model), train)
+        nl = next((c for c in model if c.nonlinear), None)
+        # an angle offset is fitted on the anchor (the selection's points): a fit
+        # made for another selection holds that selection's angle, and reusing it
+        # here would carry a point this selection left out
+        key = (model_key(model), train, self.anchor if nl is not None else None)
         if key in self._fits:
             return self._fits[key]
-        nl = next((c for c in model if c.nonlinear), None)
         err = self.start_error(train)
         x = np.zeros(len(nl.nonlinear) if nl else 0)
         k = sum(c.n_params for c in model)
