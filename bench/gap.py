@@ -59,6 +59,7 @@ CATALOGUE = (
 )
 NOTHING_MISSING = ("offset_only", "spurious_only", "control", "parameter_error")
 BINS = np.linspace(0.0, 1.0, 11)
+JOBS = [1]  # processes per diagnosis (--jobs), as `orbitsr gap --jobs`
 
 
 def diagnose(case_dir: Path) -> dict:
@@ -75,7 +76,7 @@ def score(truth: dict, pairs: list) -> dict:
     def progress(stage: str, done: int, total: int) -> None:
         stamps.setdefault(stage, time.perf_counter() - t0)
 
-    result = gap(pairs=pairs, progress=progress)
+    result = gap(pairs=pairs, progress=progress, n_jobs=JOBS[0])
     seconds = time.perf_counter() - t0
     ans = result.answer
     withheld = truth.get("withheld")
@@ -232,7 +233,11 @@ def main() -> None:
     parser.add_argument("--keep", type=Path, help="keep the generated campaigns here")
     parser.add_argument("--no-docs", action="store_true", help="do not update docs/benchmarks.md")
     parser.add_argument("--only", nargs="*", help="only cases whose name contains one of these")
+    parser.add_argument(
+        "--jobs", type=int, default=2, help="processes per diagnosis (the CLI uses every core)"
+    )
     args = parser.parse_args()
+    JOBS[0] = args.jobs
     with tempfile.TemporaryDirectory() as tmp:
         out = args.keep or Path(tmp)
         if args.generator == "dynamic":
@@ -255,9 +260,10 @@ def main() -> None:
             "",
             f"Measured {time.strftime('%Y-%m-%d')} on this machine (2 cores, shared): "
             f"{len(rows)} campaigns, {args.points} operating points × {args.seconds:g} s, "
-            f"{args.seeds} seed(s). Gaps are the absolute RMS orbit gap of the deterministic "
-            "lines over the campaign's points, each point predicted by a model it neither "
-            "fitted nor selected (nested leave-one-operating-point-out), ± its SE over points.",
+            f"{args.seeds} seed(s), {args.jobs} process(es) per diagnosis. Gaps are the "
+            "absolute RMS orbit gap of the deterministic lines over the campaign's points, "
+            "each point predicted by a model it neither fitted nor selected (nested "
+            "leave-one-operating-point-out), ± its SE over points.",
             "",
             *table,
             "",

@@ -60,6 +60,14 @@ PAIR = click.Path(path_type=Path)
     help="Recommend a missing effect at this probability or above; below it its lines "
     "read 'no catalogued cause'.",
 )
+@click.option(
+    "--jobs",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Processes for the nested selections of the test figure (the causes, their "
+    "probabilities and the test gap are the same with any). Default: every core this "
+    "process may use.",
+)
 @json_option("Also write the diagnosis (schema orbitsr.gap/3) to this file.")
 @click.option("--all", "show_all", is_flag=True, help="Show every line and cause, not the top.")
 @REPORT_OPTION
@@ -71,6 +79,7 @@ def gap(
     heldout: tuple[tuple[Path, Path], ...],
     train_extra: tuple[tuple[Path, Path], ...],
     threshold: float,
+    jobs: int | None,
     json_path: Path | None,
     show_all: bool,
     report_dir: str | None,
@@ -136,18 +145,33 @@ def gap(
     def progress(stage: str, done: int, total: int) -> None:
         status.update(f"{stage}: {done}/{total}")
 
+    n_jobs = jobs or _usable_cores()
     with status:
         if len(listed) > 1:
-            result = run_gap(pairs=listed, threshold=threshold, progress=progress)
+            result = run_gap(pairs=listed, threshold=threshold, progress=progress, n_jobs=n_jobs)
         else:
             result = run_gap(
-                *listed[0], heldout=held, train=extra, threshold=threshold, progress=progress
+                *listed[0],
+                heldout=held,
+                train=extra,
+                threshold=threshold,
+                progress=progress,
+                n_jobs=n_jobs,
             )
     if json_path is not None:
         result.to_json(json_path)
     render_gap(result.to_dict(), show_all)
     if report_dir is not None:
         _write_report(report_dir, listed[0][0], gap=result)
+
+
+def _usable_cores() -> int:
+    import os
+
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
 
 
 def _um(x: float | None) -> str:

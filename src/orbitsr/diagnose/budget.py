@@ -22,7 +22,9 @@ constant difference across points, whatever its cause.
 from __future__ import annotations
 
 import math
+import multiprocessing
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
@@ -100,30 +102,58 @@ def _predict(ev: Evaluator, sel: Selection, train: tuple[int, ...], i: int) -> P
     )
 
 
+# What the nested selections share (the evaluator and its caches): set before the
+# pool forks, so that its workers inherit it instead of receiving it pickled.
+_TASK: tuple[Evaluator, list[Design], list[tuple[int, ...]], Callable[[Design], Selection]]
+_TASK = None  # type: ignore[assignment]
+
+
+def _nested(k: int) -> list[Prediction]:
+    """The predictions of the ``k``-th group, by the selection made without it."""
+    ev, subs, groups, run_select = _TASK
+    sel = run_select(subs[k])
+    return [_predict(ev, sel, subs[k].fit_points, i) for i in groups[k]]
+
+
 def predict_points(
     ev: Evaluator,
     selection: Selection,
     groups: list[tuple[int, ...]],
     inner: Callable[[tuple[int, ...]], Design | None],
     run_select: Callable[[Design], Selection],
+    n_jobs: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Outcome:
     """Nested predictions of every judged group; validation ones where none can be nested.
 
     ``inner(group)``: the design without ``group`` (None when too few points
-    remain to select on).
+    remain to select on). The nested selections are independent: with
+    ``n_jobs`` > 1 they run in that many forked processes (the results are the
+    same as in one). ``progress(done, total)`` is called as each one finishes.
     """
+    global _TASK
+    subs = [inner(g) for g in groups]
+    if any(sub is None for sub in subs):
+        folds = selection.design.folds
+        val = [_predict(ev, selection, train, i) for train, held in folds for i in held]
+        return Outcome("validation", val)
+    tell = progress or (lambda done, total: None)
+    _TASK = (ev, [s for s in subs if s is not None], groups, run_select)
     out: list[Prediction] = []
-    for group in groups:
-        sub = inner(group)
-        if sub is None:
-            val = [
-                _predict(ev, selection, train, i)
-                for train, held in selection.design.folds
-                for i in held
-            ]
-            return Outcome("validation", val)
-        sel = run_select(sub)
-        out += [_predict(ev, sel, sub.fit_points, i) for i in group]
+    try:
+        jobs = min(n_jobs or 1, len(groups))
+        if jobs > 1 and "fork" in multiprocessing.get_all_start_methods():
+            ctx = multiprocessing.get_context("fork")
+            with ProcessPoolExecutor(jobs, mp_context=ctx) as pool:
+                for k, preds in enumerate(pool.map(_nested, range(len(groups)))):
+                    out += preds
+                    tell(k + 1, len(groups))
+        else:
+            for k in range(len(groups)):
+                out += _nested(k)
+                tell(k + 1, len(groups))
+    finally:
+        _TASK = None  # type: ignore[assignment]
     return Outcome("test", out)
 
 

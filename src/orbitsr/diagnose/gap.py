@@ -363,6 +363,7 @@ def gap(
     split: float = 0.6,
     threshold: float = THRESHOLD,
     progress: Callable[[str, int, int], None] | None = None,
+    n_jobs: int | None = None,
 ) -> GapResult:
     """Diagnose the gap between measured and simulated runs.
 
@@ -382,6 +383,10 @@ def gap(
         A missing effect is recommended at this probability or above.
     progress : callable, optional
         ``progress(stage, done, total)``.
+    n_jobs : int, optional
+        Processes for the nested selections of the test figure (independent;
+        forked where the platform can, the result the same as with one).
+        None means 1, as in scikit-learn.
 
     Returns
     -------
@@ -415,15 +420,22 @@ def gap(
     ev = Evaluator(decomposed, ctx)
     tell("selecting", 0, len(des.folds) + 1)
     sel = select(ev, des, missing, nuisance, threshold)
-    count = [0]
 
     def nested(d: Design) -> Selection:
-        count[0] += 1
-        tell("testing", count[0], len(groups))
         return select(ev, d, missing, nuisance, threshold)
 
     groups = _groups(des)
-    outcome: Outcome = predict_points(ev, sel, groups, lambda g: _inner(des, g), nested)
+    tell("testing", 0, len(groups))
+    outcome: Outcome = predict_points(
+        ev,
+        sel,
+        groups,
+        lambda g: _inner(des, g),
+        nested,
+        n_jobs=n_jobs,
+        progress=lambda done, total: tell("testing", done, total),
+    )
+    ev.anchor = des.points  # the nested selections anchored the angle offset on theirs
     if outcome.kind == "validation":
         notes.append(
             "too few operating points to hold one out of the selection: the gap after is a "
@@ -446,7 +458,6 @@ def gap(
         for p in decomposed
         for side in ("measured", "simulated")
     ]
-    fits = sum(1 for _ in ev._fits)
     design_doc = {
         "kind": "split in time" if kind == "split in time" else des.name,
         "points": len(des.folds) if kind == "campaign" else len(decomposed),
@@ -455,7 +466,9 @@ def gap(
             for t, h in des.folds
         ],
         "figure": outcome.kind,
-        "models_fitted": fits,
+        # models the selection weighed (each fitted on every fold); the nested
+        # selections of the test figure weigh as many again per point
+        "models_scored": len(sel.scored),
     }
     return GapResult(
         answer=answer,
