@@ -37,6 +37,11 @@ THRESHOLD = 0.9  # a missing effect is recommended at this probability or above
 SMALL_SHARE = 0.25  # (½)²: a correction under half the model's line amplitude resizes it
 RESIZED_R2 = 0.9  # a correction this well explained by resizing the model's lines is one
 TOP_SINGLES = 3  # single-effect models whose nuisances are regrown, and that get a second
+# Effects whose correction has a direction fixed by physics (the sun's weight points
+# down): a constant addition to a constant line is a complex gain on it, so only
+# that direction tells the effect from a resize, and the resize test cannot apply.
+DIRECTED = frozenset({"gravity"})
+BOOTSTRAP = 1000  # Bayesian-bootstrap draws of the fold weights (pseudo-BMA+)
 
 
 @dataclass(frozen=True)
@@ -70,8 +75,10 @@ class Scored:
     penalty: float
     fit: Fit
     flags: list[str]
-    # free-phasor missing effects whose correction is smaller than the model's own lines
-    # there: the model has the effect, mis-sized or mis-phased; no missing effect
+    folds: tuple[float, ...] = ()  # the predictive log-likelihood of each fold's judged points
+    # missing effects whose correction is the model's own lines resized (smaller than
+    # them, or following them from point to point): the model has the effect,
+    # mis-sized or mis-phased; no missing effect
     mis_sized: frozenset[str] = frozenset()
 
     @property
@@ -122,11 +129,12 @@ class _Search:
         if key in self.scored:
             return self.scored[key]
         ev = self.ev
-        cvll, deficient = 0.0, False
+        folds, deficient = [], False
         for train, held in self.design.folds:
             f = ev.fit(model, train)
             deficient |= f.rank_deficient
-            cvll += sum(ev.loglik(f, i) for i in held)
+            folds.append(sum(ev.loglik(f, i) for i in held))
+        cvll = float(sum(folds))
         full = ev.fit(model, self.design.fit_points)
         flags = []
         if deficient or full.rank_deficient:
@@ -140,10 +148,10 @@ class _Search:
             c.key
             for c in model
             if c.kind == "missing_effect"
-            and (c.free_phasor or c.variant == "load-share offset")
+            and c.effect not in DIRECTED
             and self._within_model(full, c)
         )
-        s = Scored(model, cvll, 0.5 * k * self.log_n, full, flags, mis)
+        s = Scored(model, cvll, 0.5 * k * self.log_n, full, flags, tuple(folds), mis)
         self.scored[key] = s
         return s
 
@@ -199,6 +207,29 @@ def _hypotheses(s: _Search) -> dict[frozenset[str], Scored]:
     return hyps
 
 
+def _weights(scored: list[Scored], random_state: int, draws: int = BOOTSTRAP) -> list[float]:
+    """Pseudo-BMA+ weights (Yao, Vehtari, Simpson and Gelman 2018, Bayesian Analysis 13).
+
+    exp(score) would weigh the hypotheses as if the folds' log-likelihoods were
+    exact; with a few operating points, one point can carry a whole difference.
+    The Bayesian bootstrap over the folds (Dirichlet(1, …, 1) weights α, the
+    score n Σ α_f ℓ_f − penalty) averages the softmax over that uncertainty, so
+    a hypothesis that wins on one point of nine is not stated as certain.
+    """
+    ll = np.array([s.folds for s in scored], float)  # (hypotheses, folds)
+    pen = np.array([s.penalty for s in scored])
+    n = ll.shape[1]
+    if n <= 1:
+        z = ll.sum(axis=1) - pen
+        w = np.exp(z - z.max())
+        return [float(v) for v in w / w.sum()]
+    alpha = np.random.default_rng(random_state).dirichlet(np.ones(n), size=draws)  # (B, folds)
+    z = n * alpha @ ll.T - pen  # (B, hypotheses)
+    w = np.exp(z - z.max(axis=1, keepdims=True))
+    w /= w.sum(axis=1, keepdims=True)
+    return [float(v) for v in w.mean(axis=0)]
+
+
 def _with(model: Model, cause: Cause) -> Model:
     return (cause, *[c for c in model if not conflicts(c, cause)])
 
@@ -209,6 +240,7 @@ def select(
     missing: list[Cause],
     nuisance: list[Cause],
     threshold: float = THRESHOLD,
+    random_state: int = 0,
 ) -> Selection:
     """Search the model space on ``design``; weigh hypotheses; recommend."""
     s = _Search(ev, design)
@@ -254,10 +286,7 @@ def select(
     if frozenset() not in hyps:
         hyps[frozenset()] = empty  # the model itself is always a hypothesis
     names = list(hyps)
-    scores = np.array([hyps[h].score for h in names])
-    w = np.exp(scores - scores.max())
-    w /= w.sum()
-    posterior = dict(zip(names, (float(v) for v in w), strict=True))
+    posterior = dict(zip(names, _weights([hyps[h] for h in names], random_state), strict=True))
     effects = sorted({c.effect for c in missing})
     prob = {e: sum(p for h, p in posterior.items() if e in h) for e in effects}
     chosen = frozenset(e for e, p in prob.items() if p >= threshold)
