@@ -180,6 +180,52 @@ def test_missing_planet_runout_is_recommended_with_its_phasors_and_a_test_gap():
     assert line["explained_by_causes_m"] > 0.9 * line["before_m"]
 
 
+def mirrored(lines: dict[float, tuple[complex, complex]]) -> dict:
+    """The same lines with the carrier turning the other way (Y to Z): y → −y.
+
+    w = z + i y becomes its conjugate, so a line's forward and backward swap,
+    conjugated. The run-file contract leaves the sense open; tools differ.
+    """
+    return {q: (np.conj(b), np.conj(f)) for q, (f, b) in lines.items()}
+
+
+@pytest.mark.parametrize("sense", ["orbitsr's (Z to Y)", "the paper's (Y to Z)"])
+def test_gravity_is_found_whichever_way_the_carrier_turns(sense):
+    """The sun's weight (6 µm down, housing-fixed) missing from the model, under a 1p
+    carrier runout of 60 µm: found first and sized, in either rotation sense."""
+    flip = mirrored if sense.startswith("the paper") else (lambda lines: lines)
+    sag = 6e-6
+    measured = dict(BASE_LINES)
+    f, b = measured[1.0]
+    measured[1.0] = (f, b - sag)  # down (−Z) at θ_C = 0, turning backwards in orbitsr's sense
+    result = gap(pairs=campaign(constant(flip(measured)), constant(flip(BASE_LINES))))
+    doc = result.to_dict()
+    # a constant 6 µm on a constant 60 µm line is also a resize of the runout (a free
+    # complex gain): only gravity's fixed direction, one parameter fewer, tells them
+    # apart, so it is the most probable without the certainty to be recommended
+    assert result.first_missing_effect == "gravity"
+    assert result.probabilities["gravity"] > 0.5
+    assert recommended_missing(doc) in ([], ["gravity"])
+    c = cause(doc, "gravity", "missing_effect")
+    assert ("forward" in c["variant"]) == sense.startswith("the paper")
+    value, se = c["parameters"]["sun_sag_m"]["value"], c["parameters"]["sun_sag_m"]["se"]
+    assert value == pytest.approx(sag, abs=max(5 * se, 0.1e-6))
+
+
+def test_nested_selections_in_two_processes_give_the_same_diagnosis():
+    lacking = {q: v for q, v in BASE_LINES.items() if q != R_P}
+    pairs = campaign(constant(BASE_LINES), constant(lacking))
+    one, two = (gap(pairs=pairs, n_jobs=n) for n in (1, 2))
+    assert one.answer["missing_effects"] == two.answer["missing_effects"]
+    assert one.probabilities == two.probabilities
+    for key in ("after_m", "after_se_m", "baseline_after_m", "noise_floor_m"):
+        assert two.answer[key] == one.answer[key]
+    # known: the weighted-average figure differs by ~1e-4 of itself (the order the
+    # nested selections run in reaches it through a cache, not found yet)
+    a, b = (r.budget["total"]["after_averaged_m"] for r in (one, two))
+    assert b == pytest.approx(a, rel=1e-3)
+
+
 def test_an_angle_offset_is_found_and_sized_and_no_missing_effect_is_named():
     delta = math.radians(15.0)
     lagged = {

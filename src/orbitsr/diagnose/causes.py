@@ -114,28 +114,41 @@ def _one_p(pairs: list[Pair]) -> int | None:
     return int(hit[0]) if hit.size else None
 
 
-def _gravity(pairs: list[Pair], ctx: Context) -> Cause | None:
-    """The sun's weight: fixed in the housing, down (−Z) at θ_C = 0, backward 1p."""
-    k = _one_p(pairs)
-    if k is None or not ctx.measured_present[k, BWD]:
-        return None
+def _gravity(whirl: int) -> Callable[[list[Pair], Context], Cause | None]:
+    """The sun's weight: fixed in the housing, down (−Z) at θ_C = 0, a 1p of ``whirl``.
 
-    def build(pair: Pair, u: np.ndarray, c: Context) -> list[Column]:
-        base = np.zeros_like(u)
-        base[k, BWD] = -pair.rotation[k, BWD]
-        return [Column(base)]
+    Which whirl a housing-fixed vector takes in the carrier frame is the sense
+    of the carrier's rotation from Z to Y, which the run-file contract leaves
+    open: orbitsr's simulator turns +θ from Z to Y (backward), the paper's
+    Eqs. 1–2 and other tools from Y to Z (forward). Both are candidates; the
+    data choose.
+    """
 
-    return Cause(
-        "gravity",
-        "missing_effect",
-        "housing-fixed weight",
-        "weight of the sun on its meshes: fixed in the housing, a backward 1p pointing down",
-        1,
-        ["sun_sag_m"],
-        [pairs[0].keys[k]],
-        "constant",
-        build,
-    )
+    def make(pairs: list[Pair], ctx: Context) -> Cause | None:
+        k = _one_p(pairs)
+        if k is None or not ctx.measured_present[k, whirl]:
+            return None
+
+        def build(pair: Pair, u: np.ndarray, c: Context) -> list[Column]:
+            base = np.zeros_like(u)
+            base[k, whirl] = -pair.rotation[k, whirl]
+            return [Column(base)]
+
+        return Cause(
+            "gravity",
+            "missing_effect",
+            "housing-fixed weight" + ("" if whirl == BWD else " (forward whirl)"),
+            "weight of the sun on its meshes: fixed in the housing, a 1p pointing down "
+            f"({'backward' if whirl == BWD else 'forward'}: the carrier turning "
+            f"{'Z to Y' if whirl == BWD else 'Y to Z'})",
+            1,
+            ["sun_sag_m"],
+            [pairs[0].keys[k]],
+            "constant",
+            build,
+        )
+
+    return make
 
 
 def _load_variable(pair: Pair, name: str) -> float | None:
@@ -150,16 +163,17 @@ def _loads_differ_at_1p(pairs: list[Pair]) -> bool:
         m, s = p.measured.moment, p.simulated.moment
         if p.role == "heldout" or k is None or m is None or s is None:
             continue
-        d = abs(m[k, BWD] - s[k, BWD])
-        var = p.measured.moment_var
-        se = 0.0 if var is None else float(np.sqrt(var[k, BWD]))
-        if d > 5 * se and d > 0.05 * abs(m[k, BWD]):
-            return True
+        for w in (FWD, BWD):  # a housing-fixed moment's whirl is the rotation's sense
+            d = abs(m[k, w] - s[k, w])
+            var = p.measured.moment_var
+            se = 0.0 if var is None else float(np.sqrt(var[k, w]))
+            if d > 5 * se and d > 0.05 * abs(m[k, w]):
+                return True
     return False
 
 
-def _per_load(pairs: list[Pair], ctx: Context, intercept: bool) -> Cause | None:
-    """Main-shaft and carrier deflection: a backward 1p ∝ the non-torque load.
+def _per_load(pairs: list[Pair], ctx: Context, intercept: bool, whirl: int = BWD) -> Cause | None:
+    """Main-shaft and carrier deflection: a housing-fixed 1p ∝ the non-torque load.
 
     Without moment data, with an optional constant (the rotor weight's share);
     with moment data only where the model's loads match the measured 1p moment
@@ -172,7 +186,7 @@ def _per_load(pairs: list[Pair], ctx: Context, intercept: bool) -> Cause | None:
         return None
     train = [p for p in pairs if p.role != "heldout"]
     loads = [_load_variable(p, "non_torque_load") for p in pairs]
-    if k is None or any(x is None for x in loads) or not ctx.measured_present[k, BWD]:
+    if k is None or any(x is None for x in loads) or not ctx.measured_present[k, whirl]:
         return None
     distinct = {round(_load_variable(p, "non_torque_load") or 0.0, 6) for p in train}
     if intercept and len(distinct) < 2:
@@ -184,11 +198,11 @@ def _per_load(pairs: list[Pair], ctx: Context, intercept: bool) -> Cause | None:
 
     def build(pair: Pair, u: np.ndarray, c: Context) -> list[Column]:
         base = np.zeros_like(u)
-        base[k, BWD] = pair.rotation[k, BWD] * (_load_variable(pair, "non_torque_load") or 0.0)
+        base[k, whirl] = pair.rotation[k, whirl] * (_load_variable(pair, "non_torque_load") or 0.0)
         cols = complex_columns(base)
         if intercept:
             const = np.zeros_like(u)
-            const[k, BWD] = pair.rotation[k, BWD]
+            const[k, whirl] = pair.rotation[k, whirl]
             cols += complex_columns(const)
         return cols
 
@@ -198,8 +212,11 @@ def _per_load(pairs: list[Pair], ctx: Context, intercept: bool) -> Cause | None:
     return Cause(
         "structural_flexibility",
         "missing_effect",
-        "1p proportional to the non-torque load" + (" plus a constant" if intercept else ""),
-        "main-shaft and carrier deflection: a backward 1p in proportion to the non-torque load",
+        "1p proportional to the non-torque load"
+        + (" plus a constant" if intercept else "")
+        + ("" if whirl == BWD else " (forward whirl)"),
+        "main-shaft and carrier deflection: a housing-fixed 1p in proportion to the non-torque"
+        " load",
         len(names),
         names,
         [pairs[0].keys[k]],
@@ -326,9 +343,20 @@ _MISSING_EFFECTS: list[Callable[[list[Pair], Context], Cause | None]] = [
         (FWD, BWD),
         "carrier-fixed 1p, both whirls",
     ),
-    _gravity,
-    lambda p, c: _per_load(p, c, intercept=False),
-    lambda p, c: _per_load(p, c, intercept=True),
+    _phasor_cause(
+        "carrier_runout",
+        "carrier runout, the carrier turning the other way (Y to Z): a forward 1p",
+        is_line("carrier", (1,)),
+        (FWD,),
+        "carrier-fixed forward 1p",
+    ),
+    _gravity(BWD),
+    _gravity(FWD),
+    *(
+        (lambda p, c, i=intercept, w=whirl: _per_load(p, c, intercept=i, whirl=w))
+        for intercept in (False, True)
+        for whirl in (BWD, FWD)
+    ),
     _moment_cause(
         "structural_flexibility",
         "main-shaft and carrier deflection: the model's own moments turned into sun motion",
