@@ -287,11 +287,20 @@ def test_a_rank_deficient_model_is_never_weighted_and_its_se_is_undetermined():
         and all(c.kind == "missing_effect" for c in s.model)
         and len(s.model) == 2
     ]
-    assert both, "the collinear pair was never scored"
-    for s in both:
+
+    def whirls(c) -> set[str]:  # the 1p whirls a variant acts on
+        v = c.variant
+        return {"f", "b"} if "both" in v else {"f"} if "forward" in v else {"b"}
+
+    collinear = [s for s in both if whirls(s.model[0]) & whirls(s.model[1])]
+    assert collinear, "the collinear pair was never scored"
+    for s in collinear:
         assert s.fit.rank_deficient and np.isnan(s.fit.theta_se).all()
         assert any("rank-deficient" in f for f in s.flags) and not s.usable
         assert s not in sel.hypotheses.values()
+    for s in both:  # on different whirls they are two separate lines
+        if s not in collinear:
+            assert not s.fit.rank_deficient
     assert not {"carrier_runout", "structural_flexibility"} <= set(result.recommended)
     assert display(1.5e-6, float("nan"), "m") == "1.5 ± undetermined µm"
 
