@@ -10,8 +10,9 @@ model lacks nothing, its gap is nuisance and model-form error). Each
 hypothesis scores as its best model: the best variant of each effect with the
 best nuisance causes (angle offset, gains, spurious lines) beside it, so
 nuisances compete in the same weighting and a pure offset never needs a
-missing effect. Hypotheses are weighted by exp(score) (equal prior odds);
-an effect's probability is the weight of the hypotheses that hold it.
+missing effect. Hypotheses are weighted by pseudo-BMA+ (exp(score) averaged
+over a Bayesian bootstrap of the folds; equal prior odds); an effect's
+probability is the weight of the hypotheses that hold it.
 
 The model space searched: the nuisance causes grown greedily from nothing;
 every missing-effect variant added to that, and alone; the best few of those
@@ -160,7 +161,7 @@ class _Search:
 
         Across the fitting points, one complex gain g on the simulated phasors of
         the cells the cause touches explains its correction (R² ≥ ``RESIZED_R2``):
-        the model has the effect, mis-sized. A free phasor on a line the model
+        the model has the effect, mis-sized. A correction on a line the model
         lacks, or one that does not follow the model's line from point to point,
         is a missing effect.
         """
