@@ -5,6 +5,8 @@ Usage::
     python bench/gap.py --generator forcegen [--seeds 1] [--seconds 300] [--points 9]
     python bench/gap.py --generator chaingen
     python bench/gap.py --generator dynamic     # orbitsr's dynamic model against its QS one
+    python bench/gap.py --generator chaingen --keep cases/   # then, with another orbitsr:
+    python bench/gap.py --generator chaingen --stored cases/ --campaigns 2 --jobs 1
 
 ``forcegen`` (a time-domain quasi-static force balance) and ``chaingen`` (a
 geometric chain driving a dynamic sun) live in ``tests/independent/``; each was
@@ -200,27 +202,58 @@ def case_line(r: dict) -> str:
     )
 
 
-def independent(module: str, out: Path, args: argparse.Namespace) -> list[dict]:
-    gen = __import__(module)
-    rows = []
+def _print(row: dict) -> None:
+    print(
+        f"{row['case']:42s} {row['kind']:16s} first {row['first']!s:26s} "
+        f"rec {','.join(row['recommended']) or '-':24s} "
+        f"{row['before'] * 1e6:7.2f} -> {row['after'] * 1e6:6.2f} um "
+        f"(baseline {row['baseline'] * 1e6:6.2f}) [{row['seconds']:.0f} s]",
+        flush=True,
+    )
+
+
+def generate(generator: str, out: Path, args: argparse.Namespace) -> list[Path]:
+    """Every case of the suite written as a campaign folder (truth.json, measured/, simulated/)."""
+    dirs = []
+    if generator == "dynamic":
+        from gap_dynamic import dynamic_suite
+
+        from orbitsr.io import write_run
+
+        for truth, pairs in dynamic_suite(args):
+            d = out / truth["case"]
+            for side in ("measured", "simulated"):
+                (d / side).mkdir(parents=True, exist_ok=True)
+            for k, (m, s) in enumerate(pairs):
+                write_run(m, d / "measured" / f"p{k}.h5")
+                write_run(s, d / "simulated" / f"p{k}.h5")
+            (d / "truth.json").write_text(json.dumps(truth))
+            dirs.append(d)
+        return dirs
+    gen = __import__(generator)
     for seed in range(args.seeds):
         for case in gen.CASES:
             if args.only and not any(o in case for o in args.only):
                 continue
-            d = gen.make_case(out / f"s{seed}", case, seed, args.seconds, args.points)
-            row = diagnose(d)
-            rows.append(row)
-            print(
-                f"{row['case']:42s} {row['kind']:16s} first {row['first']!s:26s} "
-                f"rec {','.join(row['recommended']) or '-':24s} "
-                f"{row['before'] * 1e6:7.2f} -> {row['after'] * 1e6:6.2f} um "
-                f"(baseline {row['baseline'] * 1e6:6.2f}) [{row['seconds']:.0f} s]",
-                flush=True,
-            )
-            if not args.keep:
-                import shutil
+            dirs.append(gen.make_case(out / f"s{seed}", case, seed, args.seconds, args.points))
+    return dirs
 
-                shutil.rmtree(d, ignore_errors=True)
+
+def diagnose_all(dirs: list[Path], campaigns: int) -> list[dict]:
+    """Diagnose each campaign folder, ``campaigns`` at a time (forked processes)."""
+    rows = []
+    if campaigns > 1:
+        import multiprocessing
+
+        with multiprocessing.get_context("fork").Pool(campaigns) as pool:
+            for row in pool.imap(diagnose, dirs):
+                _print(row)
+                rows.append(row)
+        return rows
+    for d in dirs:
+        row = diagnose(d)
+        _print(row)
+        rows.append(row)
     return rows
 
 
@@ -236,18 +269,28 @@ def main() -> None:
     parser.add_argument(
         "--jobs", type=int, default=2, help="processes per diagnosis (the CLI uses every core)"
     )
+    parser.add_argument(
+        "--campaigns",
+        type=int,
+        default=1,
+        help="diagnose this many campaigns at once (then --jobs 1: the seconds per campaign "
+        "are then those of one core under a full machine)",
+    )
+    parser.add_argument(
+        "--stored", type=Path, help="diagnose the campaigns kept earlier here (--keep) instead"
+    )
     args = parser.parse_args()
+    if args.campaigns > 1 and args.jobs > 1:
+        parser.error("--campaigns above 1 runs each diagnosis in one process: give --jobs 1")
     JOBS[0] = args.jobs
     with tempfile.TemporaryDirectory() as tmp:
-        out = args.keep or Path(tmp)
-        if args.generator == "dynamic":
-            from gap_dynamic import dynamic_suite
-
-            rows = [score(truth, pairs) for truth, pairs in dynamic_suite(args)]
-            for row in rows:
-                print(case_line(row), flush=True)
+        if args.stored is not None:
+            dirs = sorted(d.parent for d in args.stored.rglob("truth.json"))
+            if args.only:
+                dirs = [d for d in dirs if any(o in d.name for o in args.only)]
         else:
-            rows = independent(args.generator, out, args)
+            dirs = generate(args.generator, args.keep or Path(tmp), args)
+        rows = diagnose_all(dirs, args.campaigns)
     summary, table = summarise(rows)
     print(summary)
     print("\n".join(table))
@@ -260,7 +303,8 @@ def main() -> None:
             "",
             f"Measured {time.strftime('%Y-%m-%d')} on this machine (2 cores, shared): "
             f"{len(rows)} campaigns, {args.points} operating points × {args.seconds:g} s, "
-            f"{args.seeds} seed(s), {args.jobs} process(es) per diagnosis. Gaps are the "
+            f"{args.seeds} seed(s), {args.jobs} process(es) per diagnosis, "
+            f"{args.campaigns} campaign(s) at a time. Gaps are the "
             "absolute RMS orbit gap of the deterministic lines over the campaign's points, "
             "each point predicted by a model it neither fitted nor selected (nested "
             "leave-one-operating-point-out), ± its SE over points.",
