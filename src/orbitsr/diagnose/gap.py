@@ -325,6 +325,19 @@ def _answer(
             "line's mean difference across the points, model-form error included, which no "
             "catalogued cause carries; use it as a correction, the causes as the diagnosis"
         )
+    if sel.held_back is not None:
+        n = max(sum(len(h) for _, h in sel.design.folds), 1)
+        effects = sorted(sel.held_back.hypothesis) or ["no missing effect"]
+        grown = math.sqrt(sel.held_back.cv_ss / n) * 1e6
+        kept = math.sqrt(sel.empty.cv_ss / n) * 1e6
+        company = [c.key for c in sel.held_back.model if c.kind != "missing_effect"]
+        notes.append(
+            f"the best-scored model ({', '.join(effects)}, with "
+            f"{', '.join(company) or 'no nuisance'}) grew the orbit gap of the points that "
+            f"judged it ({kept:.2f} -> {grown:.2f} µm "
+            "RMS per point, cross-validated): nothing is recommended and the model is left as "
+            "it is; its probabilities stand in the causes"
+        )
     if a > b:
         notes.append(
             f"the recommended model does not carry over: the {bud['figure']} gap grows "

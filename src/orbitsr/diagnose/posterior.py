@@ -77,6 +77,7 @@ class Scored:
     fit: Fit
     flags: list[str]
     folds: tuple[float, ...] = ()  # the predictive log-likelihood of each fold's judged points
+    cv_ss: float = 0.0  # Σ |measured − corrected|² of the judged points' orbit cells, m²
     # missing effects whose correction is the model's own lines resized (smaller than
     # them, or following them from point to point): the model has the effect,
     # mis-sized or mis-phased; no missing effect
@@ -111,6 +112,9 @@ class Selection:
     effect_probability: dict[str, float]
     recommended: Scored
     nuisance_probability: dict[str, float] = field(default_factory=dict)
+    # the best-scored model's correction grew the orbit gap of the points it was
+    # judged on (cross-validated, unweighted): the model itself is recommended
+    held_back: Scored | None = None
 
     def best_for(self, cause: Cause) -> Scored:
         """The best scored model that contains ``cause`` (usable ones first)."""
@@ -130,11 +134,15 @@ class _Search:
         if key in self.scored:
             return self.scored[key]
         ev = self.ev
-        folds, deficient = [], False
+        folds, deficient, ss = [], False, 0.0
         for train, held in self.design.folds:
             f = ev.fit(model, train)
             deficient |= f.rank_deficient
             folds.append(sum(ev.loglik(f, i) for i in held))
+            ss += sum(
+                float(np.sum(np.abs(ev.corrected(f, i) - ev.pairs[i].measured.phasor) ** 2))
+                for i in held
+            )
         cvll = float(sum(folds))
         full = ev.fit(model, self.design.fit_points)
         flags = []
@@ -152,7 +160,7 @@ class _Search:
             and c.effect not in DIRECTED
             and self._within_model(full, c)
         )
-        s = Scored(model, cvll, 0.5 * k * self.log_n, full, flags, tuple(folds), mis)
+        s = Scored(model, cvll, 0.5 * k * self.log_n, full, flags, tuple(folds), ss, mis)
         self.scored[key] = s
         return s
 
@@ -293,11 +301,15 @@ def select(
     chosen = frozenset(e for e, p in prob.items() if p >= threshold)
     fallback = [h for h in hyps if h <= chosen]
     rec_h = chosen if chosen in hyps else max(fallback, key=lambda h: hyps[h].score)
-    rec = hyps[rec_h]
+    rec, held_back = hyps[rec_h], None
+    if rec.cv_ss > empty.cv_ss:
+        # the likelihood weighs each line by its own model error: a correction can
+        # score well and still grow the gap in µm on the points it did not fit
+        rec, held_back = empty, rec
     nuis_p = {}
     for c in rec.model:
         if c.kind != "missing_effect":
             without = s.score(tuple(d for d in rec.model if d is not c))
             delta = rec.score - without.score
             nuis_p[c.key] = float(1.0 / (1.0 + math.exp(-min(max(delta, -700), 700))))
-    return Selection(design, empty, s.scored, hyps, posterior, prob, rec, nuis_p)
+    return Selection(design, empty, s.scored, hyps, posterior, prob, rec, nuis_p, held_back)
