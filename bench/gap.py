@@ -296,7 +296,12 @@ def main() -> None:
     print("\n".join(table))
     if args.no_docs:
         return
-    body = "\n".join(
+    update_section(f"gap-{args.generator}", docs_body(args, rows, table))
+
+
+def docs_body(args: argparse.Namespace, rows: list[dict], table: list[str]) -> str:
+    """The section of docs/benchmarks.md for one suite's rows."""
+    return "\n".join(
         [
             f"## Gap diagnosis on `{args.generator}` campaigns (`bench/gap.py --generator "
             f"{args.generator}`)",
@@ -317,7 +322,6 @@ def main() -> None:
             *[case_line(r) for r in rows],
         ]
     )
-    update_section(f"gap-{args.generator}", body)
 
 
 if __name__ == "__main__":
