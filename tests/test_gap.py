@@ -241,6 +241,21 @@ def test_an_angle_offset_is_found_and_sized_and_no_missing_effect_is_named():
     assert a["after_m"] < 3 * a["noise_floor_m"] < 0.05 * a["before_m"]
 
 
+def test_a_line_many_times_the_models_is_a_missing_effect_not_a_gain():
+    """The README's example: the flexible model's 1p is its 1 µm of gravity, the rig's a
+    44 µm carrier runout. Scaling the model's line by 45 is no mis-size: the carrier
+    runout is missing (at one load, as probable as a structural flexibility)."""
+    data = Path(__file__).resolve().parents[1] / "datasets"
+    result = gap(open_run(data / "grc-rated.h5"), open_run(data / "grc-flexible-model.h5"))
+    doc = result.to_dict()
+    gains = [c for c in doc["causes"] if c["kind"] == "parameter_error"]
+    assert gains and not any(g["recommended"] for g in gains)
+    assert result.probabilities["carrier_runout"] >= 0.45
+    assert {"planet_runout", "sun_spline_coupling", "planet_position_error"} <= set(
+        result.recommended
+    )
+
+
 def test_spurious_model_lines_never_make_a_missing_effect():
     ringing = with_lines(BASE_LINES, q4=(3e-6 * np.exp(0.3j), 0j), q6=(2e-6, 1e-6 * np.exp(1j)))
     doc = gap(pairs=campaign(constant(BASE_LINES), constant(ringing))).to_dict()

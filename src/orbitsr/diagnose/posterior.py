@@ -17,7 +17,8 @@ probability is the weight of the hypotheses that hold it.
 The model space searched: the nuisance causes grown greedily from nothing;
 every missing-effect variant added to that, and alone; the best few of those
 with their nuisances regrown; then every second effect beside the best
-singles, and a third beside the best pair. Models that the fitting points
+singles, and more beside the best pair one at a time while the score
+improves. Models that the fitting points
 cannot determine (a singular normal matrix: ``rank_deficient``) or that are
 not physics (gravity pointing up) are scored but never weighted.
 """
@@ -42,6 +43,7 @@ TOP_SINGLES = 3  # single-effect models whose nuisances are regrown, and that ge
 # down): a constant addition to a constant line is a complex gain on it, so only
 # that direction tells the effect from a resize, and the resize test cannot apply.
 DIRECTED = frozenset({"gravity"})
+MORE_EFFECTS = 4  # effects added one by one beyond the best pair (at most)
 BOOTSTRAP = 1000  # Bayesian-bootstrap draws of the fold weights (pseudo-BMA+)
 
 
@@ -149,6 +151,10 @@ class _Search:
         if deficient or full.rank_deficient:
             flags.append("rank-deficient: the points cannot determine its parameters")
         for c in model:
+            if c.kind == "parameter_error" and abs(_gain_change(full, c)) > 1.0:
+                # the resize test's bound, for the gains: a correction larger than the
+                # model's own line adds more than it resizes (a missing effect's)
+                flags.append("a gain beyond 2 adds more than it resizes")
             up = c.effect == "gravity" and c.kind == "missing_effect"
             if up and full.parameters(c).get("sun_sag_m", (0.0, 0.0))[0] < 0:
                 flags.append("gravity would point up")
@@ -205,6 +211,13 @@ class _Search:
                 break
             current = best
         return current
+
+
+def _gain_change(fit: Fit, cause: Cause) -> complex:
+    """ε of a parameter error's gain 1 + ε (complex for a size and an angle)."""
+    p = fit.parameters(cause)
+    re = p.get("gain_minus_1", p.get("gain_minus_1_re", (0.0, 0.0)))[0]
+    return complex(re, p.get("gain_minus_1_im", (0.0, 0.0))[0])
 
 
 def _hypotheses(s: _Search) -> dict[frozenset[str], Scored]:
@@ -276,10 +289,21 @@ def select(
                 pairs.append(s.score(_with(t.model, m)))
     pairs = [p for p in pairs if p.usable]
     if pairs:
-        best_pair = max(pairs, key=lambda p: p.score)
-        for m in missing:
-            if m.effect not in best_pair.hypothesis:
-                s.score(_with(best_pair.model, m))
+        # then one effect more beside the best so far while that scores better: a
+        # comparison with fewer effects than the data hold weighs the wrong ones
+        best = max(pairs, key=lambda p: p.score)
+        for _ in range(MORE_EFFECTS):
+            more = [
+                x
+                for m in missing
+                if m.effect not in best.hypothesis
+                and (x := s.score(_with(best.model, m))).usable
+                and x.hypothesis > best.hypothesis
+            ]
+            top = max(more, key=lambda x: x.score, default=None)
+            if top is None or top.score <= best.score:
+                break
+            best = top
 
     hyps = _hypotheses(s)
     # every hypothesis gets the best model's nuisances (and its resized lines): the
