@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import multiprocessing
+import warnings
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -144,10 +145,15 @@ def predict_points(
         jobs = min(n_jobs or 1, len(groups))
         if jobs > 1 and "fork" in multiprocessing.get_all_start_methods():
             ctx = multiprocessing.get_context("fork")
-            with ProcessPoolExecutor(jobs, mp_context=ctx) as pool:
-                for k, preds in enumerate(pool.map(_nested, range(len(groups)))):
-                    out += preds
-                    tell(k + 1, len(groups))
+            with warnings.catch_warnings():
+                # Python ≥ 3.12 warns on a fork beside other threads (the CLI's spinner):
+                # the workers only compute, never print, and logging re-creates its locks
+                # after a fork, so no lock a thread held can stop them
+                warnings.filterwarnings("ignore", ".*fork.*", DeprecationWarning)
+                with ProcessPoolExecutor(jobs, mp_context=ctx) as pool:
+                    for k, preds in enumerate(pool.map(_nested, range(len(groups)))):
+                        out += preds
+                        tell(k + 1, len(groups))
         else:
             for k in range(len(groups)):
                 out += _nested(k)
