@@ -256,6 +256,24 @@ def test_a_line_many_times_the_models_is_a_missing_effect_not_a_gain():
     )
 
 
+def test_a_mis_sized_effect_is_no_missing_effect_and_every_probability_is_stated():
+    """The model's planet runout is 0.8 of the rig's, its carrier runout 10 % off: resizes,
+    whichever cause carries them (a gain, or a free phasor read as the model's own lines
+    resized), each with a stated probability."""
+    f, b = BASE_LINES[R_P]
+    smaller = {**BASE_LINES, R_P: (0.8 * f, 0.8 * b)}
+    # and the rig's runout 6 µm off the model's on the backward 1p only (not down)
+    f1, b1 = BASE_LINES[1.0]
+    rig = {**BASE_LINES, 1.0: (f1, b1 + 6e-6 * np.exp(1j))}
+    doc = gap(pairs=campaign(constant(rig), constant(smaller))).to_dict()
+    assert recommended_missing(doc) == []
+    resize = [c for c in doc["causes"] if c["recommended"] and c["effect"] == "planet_runout"]
+    assert resize and all(c["kind"] == "parameter_error" for c in resize)
+    assert all(math.isfinite(c["probability"]) for c in doc["causes"])
+    a = doc["answer"]
+    assert a["after_m"] < 0.2 * a["before_m"]
+
+
 def test_spurious_model_lines_never_make_a_missing_effect():
     ringing = with_lines(BASE_LINES, q4=(3e-6 * np.exp(0.3j), 0j), q6=(2e-6, 1e-6 * np.exp(1j)))
     doc = gap(pairs=campaign(constant(BASE_LINES), constant(ringing))).to_dict()

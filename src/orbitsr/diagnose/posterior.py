@@ -332,7 +332,7 @@ def select(
         rec, held_back = empty, rec
     nuis_p = {}
     for c in rec.model:
-        if c.kind != "missing_effect":
+        if c.kind != "missing_effect" or c.key in rec.mis_sized:  # the resized lines too
             without = s.score(tuple(d for d in rec.model if d is not c))
             delta = rec.score - without.score
             nuis_p[c.key] = float(1.0 / (1.0 + math.exp(-min(max(delta, -700), 700))))
