@@ -425,9 +425,14 @@ class Evaluator:
 
     def loglik(self, fit: Fit, i: int) -> float:
         """Gaussian log-likelihood of pair ``i`` under ``fit`` and its model error."""
-        r = self.remaining(fit, i)
+        return self.judge(fit, i)[0]
+
+    def judge(self, fit: Fit, i: int) -> tuple[float, float]:
+        """(log-likelihood, Σ |orbit residual|² in m²) of pair ``i`` under ``fit``."""
+        r2 = np.abs(self.remaining(fit, i)) ** 2
         var = self._variance(i, fit.tau2, fit.rho2, fit.tau2_load)
-        return float(-np.sum(np.abs(r) ** 2 / (2 * var) + np.log(2 * math.pi * var)))
+        ll = float(-np.sum(r2 / (2 * var) + np.log(2 * math.pi * var)))
+        return ll, float(np.sum(r2[self.obs[i].orbit]))
 
     def corrected(self, fit: Fit, i: int) -> np.ndarray:
         """The corrected simulated orbit phasors of pair ``i`` (K, 2)."""

@@ -140,11 +140,9 @@ class _Search:
         for train, held in self.design.folds:
             f = ev.fit(model, train)
             deficient |= f.rank_deficient
-            folds.append(sum(ev.loglik(f, i) for i in held))
-            ss += sum(
-                float(np.sum(np.abs(ev.corrected(f, i) - ev.pairs[i].measured.phasor) ** 2))
-                for i in held
-            )
+            judged = [ev.judge(f, i) for i in held]
+            folds.append(sum(ll for ll, _ in judged))
+            ss += sum(r2 for _, r2 in judged)
         cvll = float(sum(folds))
         full = ev.fit(model, self.design.fit_points)
         flags = []
