@@ -105,12 +105,13 @@ def _predict(ev: Evaluator, sel: Selection, train: tuple[int, ...], i: int) -> P
 
 # What the nested selections share (the evaluator and its caches): set before the
 # pool forks, so that its workers inherit it instead of receiving it pickled.
-_TASK: tuple[Evaluator, list[Design], list[tuple[int, ...]], Callable[[Design], Selection]]
-_TASK = None  # type: ignore[assignment]
+_Task = tuple[Evaluator, list[Design], list[tuple[int, ...]], Callable[[Design], Selection]]
+_TASK: _Task | None = None
 
 
 def _nested(k: int) -> list[Prediction]:
     """The predictions of the ``k``-th group, by the selection made without it."""
+    assert _TASK is not None, "set by predict_points before any call"
     ev, subs, groups, run_select = _TASK
     sel = run_select(subs[k])
     return [_predict(ev, sel, subs[k].fit_points, i) for i in groups[k]]
@@ -159,7 +160,7 @@ def predict_points(
                 out += _nested(k)
                 tell(k + 1, len(groups))
     finally:
-        _TASK = None  # type: ignore[assignment]
+        _TASK = None
     return Outcome("test", out)
 
 
