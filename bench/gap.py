@@ -61,24 +61,23 @@ CATALOGUE = (
 )
 NOTHING_MISSING = ("offset_only", "spurious_only", "control", "parameter_error")
 BINS = np.linspace(0.0, 1.0, 11)
-JOBS = [1]  # processes per diagnosis (--jobs), as `orbitsr gap --jobs`
 
 
-def diagnose(case_dir: Path) -> dict:
+def diagnose(case_dir: Path, n_jobs: int = 1) -> dict:
     """One campaign diagnosed, scored against its truth."""
     truth = json.loads((case_dir / "truth.json").read_text())
     pairs = match_campaign(case_dir / "measured", case_dir / "simulated", open_run)
-    return score(truth, pairs)
+    return score(truth, pairs, n_jobs)
 
 
-def score(truth: dict, pairs: list) -> dict:
+def score(truth: dict, pairs: list, n_jobs: int = 1) -> dict:
     stamps: dict[str, float] = {}
     t0 = time.perf_counter()
 
     def progress(stage: str, done: int, total: int) -> None:
         stamps.setdefault(stage, time.perf_counter() - t0)
 
-    result = gap(pairs=pairs, progress=progress, n_jobs=JOBS[0])
+    result = gap(pairs=pairs, progress=progress, n_jobs=n_jobs)
     seconds = time.perf_counter() - t0
     ans = result.answer
     withheld = truth.get("withheld")
@@ -239,7 +238,7 @@ def generate(generator: str, out: Path, args: argparse.Namespace) -> list[Path]:
     return dirs
 
 
-def diagnose_all(dirs: list[Path], campaigns: int) -> list[dict]:
+def diagnose_all(dirs: list[Path], campaigns: int, n_jobs: int) -> list[dict]:
     """Diagnose each campaign folder, ``campaigns`` at a time (forked processes)."""
     rows = []
     if campaigns > 1:
@@ -251,7 +250,7 @@ def diagnose_all(dirs: list[Path], campaigns: int) -> list[dict]:
                 rows.append(row)
         return rows
     for d in dirs:
-        row = diagnose(d)
+        row = diagnose(d, n_jobs)
         _print(row)
         rows.append(row)
     return rows
@@ -282,7 +281,6 @@ def main() -> None:
     args = parser.parse_args()
     if args.campaigns > 1 and args.jobs > 1:
         parser.error("--campaigns above 1 runs each diagnosis in one process: give --jobs 1")
-    JOBS[0] = args.jobs
     with tempfile.TemporaryDirectory() as tmp:
         if args.stored is not None:
             dirs = sorted(d.parent for d in args.stored.rglob("truth.json"))
@@ -290,7 +288,7 @@ def main() -> None:
                 dirs = [d for d in dirs if any(o in d.name for o in args.only)]
         else:
             dirs = generate(args.generator, args.keep or Path(tmp), args)
-        rows = diagnose_all(dirs, args.campaigns)
+        rows = diagnose_all(dirs, args.campaigns, args.jobs)
     summary, table = summarise(rows)
     print(summary)
     print("\n".join(table))
