@@ -188,7 +188,8 @@ def test_a_signal_during_a_long_write_leaves_nothing(tmp_path, sig):
         stderr=subprocess.PIPE,
         text=True,
     )
-    deadline = time.monotonic() + 120
+    # a hang guard only: the write starts after ~11 s of simulation on an idle machine
+    deadline = time.monotonic() + 300
     while not list(tmp_path.glob(".*.part")) and time.monotonic() < deadline:
         time.sleep(0.05)  # wait until the run file is being written
     assert list(tmp_path.glob(".*.part")), "the write never started"
