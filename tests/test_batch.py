@@ -180,3 +180,36 @@ def test_absurd_batch_options_are_one_clear_error(runs, tmp_path, extra, words):
     for w in words:
         assert w in line, (w, line)
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.skipif(
+    importlib.util.find_spec("distributed") is None, reason="requires dask distributed"
+)
+def test_a_result_lost_with_its_worker_is_a_row_that_names_the_cluster(monkeypatch):
+    """A task can finish and its worker die before handing the result over (CI, 2026-12-19:
+    the row read 'Dask lost the result (timed out after 30 s.)', unlike every other lost task).
+    """
+    import distributed
+
+    import orbitsr.batch as batch_module
+
+    class Future:
+        def __init__(self, key, row):
+            self.key, self.status, self._row = key, "finished", row
+
+        def result(self, timeout=None):
+            if self._row is None:
+                raise TimeoutError("timed out after 30 s.")
+            return self._row
+
+    class Client:
+        def map(self, fn, tasks, pure=False):
+            return [Future(k, None if k == 1 else {"window": k}) for k in range(len(tasks))]
+
+    monkeypatch.setattr(distributed, "wait", lambda fs, **kw: (set(fs), set()))
+    tasks = [batch_module.Task("r.h5", 0, 100, w, 100.0, 0.0) for w in range(3)]
+    rows = batch_module._collect(Client(), tasks, None)
+    assert rows[0] == {"window": 0} and rows[2] == {"window": 2}
+    assert rows[1]["window"] == 1 and rows[1]["start_s"] == 0.0 and rows[1]["end_s"] == 1.0
+    assert rows[1]["error"].startswith("the Dask cluster lost this task (its result was on a")
+    assert "TimeoutError: timed out after 30 s." in rows[1]["error"]

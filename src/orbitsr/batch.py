@@ -417,7 +417,12 @@ def _collect(client: Any, tasks: list[Task], progress: Progress | None) -> list[
                 try:
                     results[k] = fut.result(timeout=30)
                 except Exception as exc:
-                    results[k] = _failed_row(tasks[k], f"Dask lost the result ({exc})")
+                    # finished, but on a worker that died before handing the result over
+                    results[k] = _failed_row(
+                        tasks[k],
+                        f"the Dask cluster lost this task (its result was on a worker that "
+                        f"went away: {type(exc).__name__}: {exc})",
+                    )
             else:
                 why = fut.exception(timeout=5) if fut.status == "error" else None
                 name = type(why).__name__ if why is not None else fut.status
