@@ -274,6 +274,53 @@ def test_a_mis_sized_effect_is_no_missing_effect_and_every_probability_is_stated
     assert a["after_m"] < 0.2 * a["before_m"]
 
 
+def coupling_campaign(sim_moment) -> list[tuple[Run, Run]]:
+    """The rig's 2p is its gear coupling's moment through a compliance (both whirls, growing
+    with the non-torque load); ``sim_moment(load)`` is the model's (forward, backward) 2p
+    moment, its orbit 2p through the same compliance."""
+    c = 1e-10 * np.exp(0.3j)  # m per N·m
+    lines = {q: v for q, v in BASE_LINES.items() if q != 2.0}
+    out = []
+    for k, (rpm, load) in enumerate(POINTS):
+        rig = ((2e5 + 400 * load) * np.exp(0.2j), (6e4 + 200 * load) * np.exp(-1j))
+        pair = []
+        for side, mom in (("m", rig), ("s", sim_moment(load))):
+            orbit = {**lines, 2.0: (c * mom[0], c * mom[1])}
+            sigma, seed = (1e-6, k) if side == "m" else (0.0, 0)
+            pair.append(
+                lines_run(
+                    orbit,
+                    rpm=rpm,
+                    seconds=40.0,
+                    sigma=sigma,
+                    seed=seed,
+                    load_kN=load,
+                    name=f"{side}{k}.h5",
+                    moments={2.0: mom},
+                )
+            )
+        out.append((pair[0], pair[1]))
+    return out
+
+
+def test_a_coupling_moment_the_model_carries_in_another_form_is_no_missing_effect():
+    """The dynamic model against the quasi-static one (2026-12-20): the model's coupling
+    moment is forward only and 1.5 times the rig's; the rig's has a backward part. The
+    moment the model lacks is the model's own moment resized and reshaped, not a missing
+    gear coupling, which the same rig against a model without any coupling moment is."""
+    reshaped = coupling_campaign(lambda load: (3e5 * np.exp(0.9j), 0j))
+    doc = gap(pairs=reshaped).to_dict()
+    assert "gear_coupling_misalignment" not in recommended_missing(doc)
+    assert all(
+        c["kind"] != "missing_effect"
+        for c in doc["causes"]
+        if c["effect"] == "gear_coupling_misalignment" and c["recommended"]
+    )
+    lacking = gap(pairs=coupling_campaign(lambda load: (0j, 0j)))
+    assert lacking.recommended == ["gear_coupling_misalignment"]
+    assert lacking.probabilities["gear_coupling_misalignment"] >= 0.9
+
+
 def test_spurious_model_lines_never_make_a_missing_effect():
     ringing = with_lines(BASE_LINES, q4=(3e-6 * np.exp(0.3j), 0j), q6=(2e-6, 1e-6 * np.exp(1j)))
     doc = gap(pairs=campaign(constant(BASE_LINES), constant(ringing))).to_dict()

@@ -17,8 +17,11 @@ import numpy as np
 
 from orbitsr.diagnose.decompose import Pair
 
-__all__ = ["BWD", "FWD", "KINDS", "Builder", "Cause", "Column", "Context"]
+__all__ = ["BWD", "FWD", "KINDS", "SMALL_SHARE", "Builder", "Cause", "Column", "Context"]
 
+# (½)²: a correction under half the model's line amplitude resizes it, and a moment
+# the model carries at half the measured amplitude or more is the model's own
+SMALL_SHARE = 0.25
 KINDS = ("angle_offset", "parameter_error", "missing_effect", "spurious_in_simulation")
 FWD, BWD = 0, 1
 
@@ -80,6 +83,9 @@ class Cause:
     gain_column: bool = False
     uses_simulation: bool = False  # its columns follow the (turned) simulated lines
     free_phasor: bool = False  # a free shaft-fixed phasor per line (no fixed direction)
+    # the model's own loads hold what the cause adds (a moment the model has, at half
+    # the measured size or more): its correction resizes the model, it adds no effect
+    resizes_model: bool = False
 
     @property
     def key(self) -> str:

@@ -32,6 +32,7 @@ from orbitsr.diagnose.cause import (
     BWD,
     FWD,
     KINDS,
+    SMALL_SHARE,
     Cause,
     Column,
     Context,
@@ -279,6 +280,18 @@ def _moment_cause(
             return complex_columns(np.where(keep, mom, 0.0))
 
         comps = sorted({pairs[0].keys[k] for k in np.flatnonzero(keep.any(axis=1))})
+        resizes = False
+        if which == "difference":
+            # a moment the model's loads lack: where the model carries that moment's
+            # lines at half the measured size or more (in either whirl: the split is
+            # the effect's form), the difference resizes the model's own
+            lines = keep.any(axis=1)
+            power = np.zeros(2)  # (measured, simulated) Σ |moment|² on those lines
+            for p in train:
+                for k, mom in enumerate(p.moments):
+                    if mom is not None:  # both are (make() returned early otherwise)
+                        power[k] += float(np.sum(np.abs(mom[lines]) ** 2))
+            resizes = bool(power[1] >= SMALL_SHARE * power[0])
         return Cause(
             effect,
             "missing_effect",
@@ -289,6 +302,7 @@ def _moment_cause(
             comps,
             "loads",
             build,
+            resizes_model=resizes,
         )
 
     return make

@@ -30,13 +30,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from orbitsr.diagnose.cause import Cause
+from orbitsr.diagnose.cause import SMALL_SHARE, Cause
 from orbitsr.diagnose.cv import Evaluator, Fit, Model, conflicts, model_key
 
 __all__ = ["THRESHOLD", "Design", "Scored", "Selection", "explicit_design", "lopo", "select"]
 
 THRESHOLD = 0.9  # a missing effect is recommended at this probability or above
-SMALL_SHARE = 0.25  # (½)²: a correction under half the model's line amplitude resizes it
 RESIZED_R2 = 0.9  # a correction this well explained by resizing the model's lines is one
 TOP_SINGLES = 3  # single-effect models whose nuisances are regrown, and that get a second
 # Effects whose correction has a direction fixed by physics (the sun's weight points
@@ -175,8 +174,11 @@ class _Search:
         the cells the cause touches explains its correction (R² ≥ ``RESIZED_R2``):
         the model has the effect, mis-sized. A correction on a line the model
         lacks, or one that does not follow the model's line from point to point,
-        is a missing effect.
+        is a missing effect. So is none whose loads the model carries already
+        (``Cause.resizes_model``).
         """
+        if cause.resizes_model:
+            return True
         cs, ss = [], []
         for i in self.design.fit_points:
             c, own = self.ev.contribution(fit, cause, i, with_load=True)
