@@ -321,6 +321,18 @@ def test_a_coupling_moment_the_model_carries_in_another_form_is_no_missing_effec
     assert lacking.probabilities["gear_coupling_misalignment"] >= 0.9
 
 
+def test_a_whirl_the_models_line_lacks_is_its_form_not_a_missing_effect():
+    """The dynamic rig against the quasi-static model (2026-12-20): the model's coupling 2p
+    is forward only and three times the rig's, whose 2p has a backward part. No missing
+    effect acts where the model's line is in excess, so a correction can only add the
+    backward whirl; under half the model's line (either whirl), it is the effect's form."""
+    f, _ = BASE_LINES[2.0]
+    rig = {**BASE_LINES, 2.0: (f / 3, 4e-6 * np.exp(-1j))}
+    doc = gap(pairs=campaign(constant(rig), constant(BASE_LINES))).to_dict()
+    assert recommended_missing(doc) == []
+    assert doc["answer"]["p_none"] > 0.5
+
+
 def test_spurious_model_lines_never_make_a_missing_effect():
     ringing = with_lines(BASE_LINES, q4=(3e-6 * np.exp(0.3j), 0j), q6=(2e-6, 1e-6 * np.exp(1j)))
     doc = gap(pairs=campaign(constant(BASE_LINES), constant(ringing))).to_dict()

@@ -174,23 +174,31 @@ class _Search:
         the cells the cause touches explains its correction (R² ≥ ``RESIZED_R2``):
         the model has the effect, mis-sized. A correction on a line the model
         lacks, or one that does not follow the model's line from point to point,
-        is a missing effect. So is none whose loads the model carries already
+        is a missing effect; one under half the amplitude of the model's line
+        (either whirl) is not. Nor is one whose loads the model carries already
         (``Cause.resizes_model``).
         """
         if cause.resizes_model:
             return True
-        cs, ss = [], []
+        cs, ss, lines = [], [], 0.0
         for i in self.design.fit_points:
             c, own = self.ev.contribution(fit, cause, i, with_load=True)
             cells = np.abs(c) > 0
             cs.append(c[cells])
             ss.append(own[cells])
+            # the model's own power on the lines the correction touches, both whirls
+            k2 = self.ev.pairs[i].difference.size
+            touched = np.repeat(cells[:k2].reshape(-1, 2).any(axis=1), 2)
+            lines += float(np.sum(np.abs(own[:k2][touched]) ** 2))
+            lines += float(np.sum(np.abs(own[k2:][cells[k2:]]) ** 2))
         cv, sv = np.concatenate(cs), np.concatenate(ss)
         cc, s2 = float(np.vdot(cv, cv).real), float(np.vdot(sv, sv).real)
+        if cc and cc < SMALL_SHARE * lines:
+            # a correction of under half the model's own line, in either whirl (the
+            # split between the whirls is the effect's form): a resize
+            return True
         if cc == 0 or s2 < 0.01 * cc:
             return False
-        if cc < SMALL_SHARE * s2:
-            return True  # a correction of under half the model's own line: a resize
         g = np.vdot(sv, cv) / s2
         r2 = 1.0 - float(np.sum(np.abs(cv - g * sv) ** 2)) / cc
         # a correction larger than the model's own line adds more than it resizes
