@@ -333,6 +333,17 @@ def test_a_whirl_the_models_line_lacks_is_its_form_not_a_missing_effect():
     assert doc["answer"]["p_none"] > 0.5
 
 
+def test_a_line_turned_by_120_degrees_is_mis_phased_not_missing():
+    """The model's planet runout has the rig's size, 120° off: the correction is 1.7 times
+    the line, yet the model has the effect. A resize turns it; no missing effect."""
+    f, b = BASE_LINES[R_P]
+    turned = {**BASE_LINES, R_P: (f * np.exp(2.1j), b * np.exp(2.1j))}
+    doc = gap(pairs=campaign(constant(BASE_LINES), constant(turned))).to_dict()
+    assert recommended_missing(doc) == []
+    resize = [c for c in doc["causes"] if c["recommended"] and c["effect"] == "planet_runout"]
+    assert resize and all(c["kind"] == "parameter_error" for c in resize)
+
+
 def test_spurious_model_lines_never_make_a_missing_effect():
     ringing = with_lines(BASE_LINES, q4=(3e-6 * np.exp(0.3j), 0j), q6=(2e-6, 1e-6 * np.exp(1j)))
     doc = gap(pairs=campaign(constant(BASE_LINES), constant(ringing))).to_dict()

@@ -148,9 +148,9 @@ class _Search:
         if deficient or full.rank_deficient:
             flags.append("rank-deficient: the points cannot determine its parameters")
         for c in model:
-            if c.kind == "parameter_error" and abs(_gain_change(full, c)) > 1.0:
-                # the resize test's bound, for the gains: a correction larger than the
-                # model's own line adds more than it resizes (a missing effect's)
+            if c.kind == "parameter_error" and abs(1.0 + _gain_change(full, c)) > 2.0:
+                # the resize test's bound, for the gains: a line more than twice the
+                # model's adds more than it resizes (a missing effect's)
                 flags.append("a gain beyond 2 adds more than it resizes")
             up = c.effect == "gravity" and c.kind == "missing_effect"
             if up and full.parameters(c).get("sun_sag_m", (0.0, 0.0))[0] < 0:
@@ -201,8 +201,9 @@ class _Search:
             return False
         g = np.vdot(sv, cv) / s2
         r2 = 1.0 - float(np.sum(np.abs(cv - g * sv) ** 2)) / cc
-        # a correction larger than the model's own line adds more than it resizes
-        return r2 >= RESIZED_R2 and abs(g) <= 1.0
+        # the corrected line at most twice the model's, turned by any angle: a
+        # mis-phase by more than 60° is a correction larger than the line, no addition
+        return r2 >= RESIZED_R2 and abs(1.0 + g) <= 2.0
 
     def greedy(self, start: Model, pool: list[Cause], limit: int = 4) -> Scored:
         """Add causes from ``pool`` while the score improves (at most ``limit``)."""
