@@ -192,10 +192,17 @@ def summarise(rows: list[dict]) -> tuple[str, list[str]]:
     ]
 
 
+def _first(r: dict) -> str:
+    probs = {k: v for k, v in r["probabilities"].items() if k != "none"}
+    if r["first"] is None:  # every effect below the answer's listing threshold
+        return f"none listed (top {max(probs.values(), default=0.0):.2f})"
+    return f"{r['first']} ({probs[r['first']]:.2f})"
+
+
 def case_line(r: dict) -> str:
     return (
         f"| {r['case']} | {r['kind']} | {r['withheld'] or r['out_of_catalogue'] or '—'} | "
-        f"{r['first']} ({max(r['probabilities'].values()):.2f}) | "
+        f"{_first(r)} | "
         f"{', '.join(r['recommended']) or 'none'} | {r['before'] * 1e6:.2f} → "
         f"{r['after'] * 1e6:.2f} ± {(r['after_se'] or 0) * 1e6:.2f} | {r['baseline'] * 1e6:.2f} |"
     )

@@ -354,8 +354,12 @@ def test_spurious_model_lines_never_make_a_missing_effect():
 
 
 def test_nothing_withheld_names_nothing_and_says_so():
-    doc = gap(pairs=campaign(constant(BASE_LINES), constant(BASE_LINES))).to_dict()
+    result = gap(pairs=campaign(constant(BASE_LINES), constant(BASE_LINES)))
+    doc = result.to_dict()
     assert recommended_missing(doc) == []
+    # no effect reaches the listing threshold, so none is "the most probable" either
+    assert doc["answer"]["below_threshold"] == []
+    assert result.first_missing_effect is None
     assert doc["answer"]["p_none"] > 0.5
     assert doc["unexplained"] == []
 

@@ -61,6 +61,7 @@ __all__ = ["GAP_SCHEMA", "GapResult", "gap"]
 
 GAP_SCHEMA = "orbitsr.gap/3"
 EXCESS_RATIO = 2.0
+SHOWN_P = 0.05  # an effect less probable than this is not listed, nor the most probable
 BASELINE_WINS_SE = 1.0  # the baseline "does better" beyond this many combined SEs
 
 
@@ -111,9 +112,14 @@ class GapResult:
 
     @property
     def first_missing_effect(self) -> str | None:
-        """The most probable missing effect, recommended or not (None if there is none)."""
+        """The most probable missing effect, recommended or not.
+
+        None if there is none at ``SHOWN_P`` or above: an effect the answer does
+        not list is no finding, however it ranks among the improbable.
+        """
         probs = {k: v for k, v in self.probabilities.items() if k != "none"}
-        return max(probs, key=lambda k: probs[k]) if probs else None
+        top = max(probs, key=lambda k: probs[k]) if probs else None
+        return top if top is not None and probs[top] >= SHOWN_P else None
 
 
 # -- context -----------------------------------------------------------------
@@ -312,7 +318,7 @@ def _answer(
         if c["kind"] != "missing_effect"
     ]
     top = sorted(sel.effect_probability.items(), key=lambda kv: -kv[1])
-    below = [{"effect": e, "probability": p} for e, p in top if p < threshold and p >= 0.05]
+    below = [{"effect": e, "probability": p} for e, p in top if p < threshold and p >= SHOWN_P]
     b, a, base = tot["before_m"], tot["after_m"], tot["baseline_after_m"]
     ses = [tot.get("after_se_m"), tot.get("baseline_after_se_m")]
     se = math.hypot(*[x if x is not None and math.isfinite(x) else 0.0 for x in ses])
