@@ -171,8 +171,9 @@ class _Search:
         """Whether ``cause``'s correction is the model's own lines resized and turned.
 
         Across the fitting points, one complex gain g on the simulated phasors of
-        the cells the cause touches explains its correction (R² ≥ ``RESIZED_R2``):
-        the model has the effect, mis-sized. A correction on a line the model
+        the cells the cause touches explains its correction (R² ≥ ``RESIZED_R2``)
+        and leaves the line at most twice the model's (|1 + g| ≤ 2, any angle):
+        the model has the effect, mis-sized or mis-phased. A correction on a line the model
         lacks, or one that does not follow the model's line from point to point,
         is a missing effect; one under half the amplitude of the model's line
         (either whirl) is not. Nor is one whose loads the model carries already
