@@ -256,6 +256,42 @@ def test_a_line_many_times_the_models_is_a_missing_effect_not_a_gain():
     )
 
 
+def test_a_line_two_tied_causes_explain_is_undecided_not_unexplained():
+    """The README's example again: its 44 µm 1p is carrier runout or structural
+    flexibility, which one load cannot tell apart. The line is the catalogue's, not
+    'no catalogued cause'; each cause alone would leave the noise floor; one of the two
+    is missing with p ≈ 1; the 4p, which no catalogued cause carries in this form, stays
+    unexplained."""
+    data = Path(__file__).resolve().parents[1] / "datasets"
+    doc = gap(open_run(data / "grc-rated.h5"), open_run(data / "grc-flexible-model.h5")).to_dict()
+    lines = {u["line"]: u for u in doc["unexplained"]}
+    one_p = lines["carrier_1p"]
+    assert one_p["status"] == "undecided"
+    assert one_p["remaining_m"] > 40e-6
+    by = {c["effect"]: c for c in one_p["accounted_for_by"]}
+    assert {"carrier_runout", "structural_flexibility"} <= set(by)
+    for effect in ("carrier_runout", "structural_flexibility"):
+        assert by[effect]["kind"] == "missing_effect"
+        assert by[effect]["remaining_m"] < 0.5e-6  # the floor is 0.08 µm on this line
+    assert "carrier_1p" in doc["answer"]["undecided"]
+    assert "carrier_1p" not in doc["answer"]["no_catalogued_cause"]
+    assert lines["main_shaft_4p"]["status"] == "no catalogued cause"
+    assert "main_shaft_4p" in doc["answer"]["no_catalogued_cause"]
+    pair = next(
+        r
+        for r in doc["next_runs"]
+        if set(r["causes"]) == {"carrier_runout", "structural_flexibility"}
+    )
+    assert pair["either_probability"] > 0.99
+    best = doc["answer"]["best_scored"]
+    (added,) = best["adds"]
+    assert added.split(":")[0] in {"carrier_runout", "structural_flexibility"}
+    # adding the undecided cause takes the 1p out: the gap falls from 45.8 µm to the
+    # 2p/4p/6p model-form part (about 9.7 µm), a validation figure
+    assert best["figure"] == "validation"
+    assert best["after_m"] < 0.25 * doc["answer"]["after_m"]
+
+
 def test_a_mis_sized_effect_is_no_missing_effect_and_every_probability_is_stated():
     """The model's planet runout is 0.8 of the rig's, its carrier runout 10 % off: resizes,
     whichever cause carries them (a gain, or a free phasor read as the model's own lines

@@ -240,14 +240,27 @@ def render_gap(doc: dict[str, Any], show_all: bool = False) -> None:
     for u in doc["unexplained"]:
         law = u.get("law")
         text = f" ≈ {escape(law['expression_um'])} µm" if law else ""
-        con.print(
-            f"  no catalogued cause: {escape(u['line'])} leaves {_um(u['remaining_m'])} µm "
-            f"of {_um(u['before_m'])} µm{text}"
-        )
+        if u["status"] == "undecided":
+            alts = "; ".join(
+                f"{escape(c['effect'])} ({escape(c['kind'].replace('_', ' '))}, "
+                f"p {c['probability']:.2f}) would leave {_um(c['remaining_m'])} µm"
+                for c in u["accounted_for_by"]
+            )
+            con.print(
+                f"  undecided: {escape(u['line'])} leaves {_um(u['remaining_m'])} µm of "
+                f"{_um(u['before_m'])} µm; {alts}"
+            )
+        else:
+            con.print(
+                f"  no catalogued cause: {escape(u['line'])} leaves {_um(u['remaining_m'])} µm "
+                f"of {_um(u['before_m'])} µm{text}"
+            )
     for r in doc["next_runs"]:
+        either = r.get("either_probability")
+        one = f" (one of the two: p {either:.2f})" if either is not None else ""
         con.print(
             f"  open: {escape(r['causes'][0])} {r['probabilities'][0]:.2f} / "
-            f"{escape(r['causes'][1])} {r['probabilities'][1]:.2f}: {escape(r['run'])}"
+            f"{escape(r['causes'][1])} {r['probabilities'][1]:.2f}{one}: {escape(r['run'])}"
         )
     con.print(
         f"  orbit gap {_pm(a['before_m'], a['before_se_m'])} -> "
@@ -256,6 +269,17 @@ def render_gap(doc: dict[str, Any], show_all: bool = False) -> None:
         f"{_pm(a['baseline_after_m'], a['baseline_after_se_m'])}"
         + (" [bold]— the baseline does better[/bold]" if a["baseline_wins"] else "")
     )
+    best = a.get("best_scored")
+    if best is not None:
+        change = "; ".join(
+            f"{word} " + ", ".join(escape(k) for k in best[key])
+            for word, key in (("adds", "adds"), ("drops", "drops"))
+            if best[key]
+        )
+        con.print(
+            f"  the best-scored model (the recommended one {change}) leaves "
+            f"{_um(best['after_m'])} µm (a validation figure: the points that chose it judge it)"
+        )
     bud = doc["budget"]
     table = Table(
         title=f"gap budget per line, µm ({bud['figure']} figure, RMS over points): before = "

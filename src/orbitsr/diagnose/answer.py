@@ -5,9 +5,14 @@
   the campaign's points its remaining amplitude goes through the law search
   of :mod:`orbitsr.law` (the same forms and description-length selection as
   ``orbitsr laws``): a discovered law of the unmodelled effect.
+- *Undecided*: such a line that a catalogued cause below the threshold would
+  account for (its best model leaves at most half the line's gap): the
+  catalogue explains it, the points do not say which cause. Each such cause
+  is listed with what it would leave.
 - *Which run next*: for two causes the points cannot separate, the operating
   variable on which their physics depends differently, and a value outside
-  the campaign's span of it.
+  the campaign's span of it, with the probability that the model lacks one
+  of the two.
 """
 
 from __future__ import annotations
@@ -17,10 +22,11 @@ from typing import Any
 
 import numpy as np
 
-from orbitsr.diagnose.cv import Evaluator, Fit
+from orbitsr.diagnose.cv import Evaluator, Fit, Model, model_key
 from orbitsr.diagnose.posterior import Selection
+from orbitsr.diagnose.rows import validation_gap
 
-__all__ = ["DEPENDS_ON", "next_runs", "unexplained_lines"]
+__all__ = ["DEPENDS_ON", "best_scored", "next_runs", "unexplained_lines"]
 
 # What each effect's physical size depends on (why a run at another point separates two):
 # gravity's sag follows the mesh stiffness, which softens at light torque; a runout is
@@ -42,6 +48,7 @@ DEPENDS_ON: dict[str, frozenset[str]] = {
 AMBIGUOUS = 0.05  # both causes at least this probable and neither recommended
 UNEXPLAINED_Z = 5.0
 MIN_LINE_M = 0.05e-6
+ACCOUNTS = 0.5  # a cause accounts for a line when its model leaves at most this share of it
 _UNITS = {"torque_kNm": "kN·m", "non_torque_load_kN": "kN", "speed_rpm": "rpm"}
 _NAMES = {"torque_kNm": "torque", "non_torque_load_kN": "non-torque load", "speed_rpm": "speed"}
 
@@ -93,15 +100,39 @@ def next_runs(ev: Evaluator, sel: Selection, threshold: float) -> list[dict[str,
                     "tells a carrier-fixed from a housing-fixed phasor (probes on the housing) "
                     "or a direct measurement of one of them would separate them"
                 )
+            either = sum(p for h, p in sel.posterior.items() if a in h or b in h)
             out.append(
                 {
                     "causes": [a, b],
                     "probabilities": [probs[a], probs[b]],
+                    "either_probability": min(either, 1.0),
                     "run": text,
                     "why": why,
                 }
             )
     return out
+
+
+def best_scored(ev: Evaluator, sel: Selection) -> dict[str, Any] | None:
+    """The best-scored physical model where it is not the recommended one, and its gap.
+
+    Its gap is a validation figure whatever the design: the points it is judged
+    on chose it.
+    """
+    usable = [s for s in sel.scored.values() if s.usable]
+    if not usable:
+        return None
+    best = max(usable, key=lambda s: s.score)
+    if model_key(best.model) == model_key(sel.recommended.model):
+        return None
+    have, rec = model_key(best.model), model_key(sel.recommended.model)
+    return {
+        "adds": sorted(have - rec),
+        "drops": sorted(rec - have),
+        "missing_effects": sorted(best.hypothesis),
+        "after_m": validation_gap(ev, sel, best),
+        "figure": "validation",
+    }
 
 
 def _law(x: np.ndarray, y: np.ndarray, se: np.ndarray, names: list[str]) -> dict[str, Any] | None:
@@ -122,19 +153,36 @@ def _law(x: np.ndarray, y: np.ndarray, se: np.ndarray, names: list[str]) -> dict
     }
 
 
-def unexplained_lines(
-    ev: Evaluator, sel: Selection, known: set[str] | None = None
-) -> list[dict[str, Any]]:
-    """Lines the recommended model leaves clear of the floor, with their residual laws."""
-    design = sel.design
-    remaining: dict[int, np.ndarray] = {}
-    for train, held in design.folds:
-        fit: Fit = ev.fit(sel.recommended.model, train)
+def _remaining(ev: Evaluator, sel: Selection, model: Model) -> dict[int, np.ndarray]:
+    """Each judged point's measured phasors less ``model``'s correction of its simulation."""
+    out: dict[int, np.ndarray] = {}
+    for train, held in sel.design.folds:
+        fit: Fit = ev.fit(model, train)
         for i in held:
-            remaining[i] = ev.pairs[i].measured.phasor - ev.corrected(fit, i)
+            out[i] = ev.pairs[i].measured.phasor - ev.corrected(fit, i)
+    return out
+
+
+def _line_rms(remaining: dict[int, np.ndarray], pts: list[int], k: int) -> float:
+    return float(np.sqrt(np.mean([np.sum(np.abs(remaining[i][k]) ** 2) for i in pts])))
+
+
+def unexplained_lines(
+    ev: Evaluator,
+    sel: Selection,
+    undecided: list[tuple[dict[str, Any], Model]] | None = None,
+) -> list[dict[str, Any]]:
+    """Lines the recommended model leaves clear of the floor, with their residual laws.
+
+    ``undecided`` holds the cause rows below the threshold, each with the
+    recommended model plus that cause: a line one of them accounts for is
+    *undecided*, not unexplained.
+    """
+    remaining = _remaining(ev, sel, sel.recommended.model)
     if not remaining:
         return []
     pts = sorted(remaining)
+    alternatives = [(row, _remaining(ev, sel, model)) for row, model in undecided or []]
     first = ev.pairs[pts[0]]
     variables = {k: v for k, v in _variables(ev, tuple(pts)).items() if np.ptp(v) > 0}
     covered = {k for c in sel.recommended.model for k in c.components}
@@ -146,12 +194,24 @@ def unexplained_lines(
         if not ((z > UNEXPLAINED_Z) & (amp > MIN_LINE_M)).any():
             continue
         before = np.array([math.sqrt(np.sum(np.abs(ev.pairs[i].difference[k]) ** 2)) for i in pts])
+        left = float(np.sqrt(np.mean(amp**2)))
+        accounted = [
+            {
+                "effect": alt["effect"],
+                "kind": alt["kind"],
+                "probability": alt["probability"],
+                "remaining_m": _line_rms(rem, pts, k),
+            }
+            for alt, rem in alternatives
+            if _line_rms(rem, pts, k) <= ACCOUNTS * left
+        ]
         row: dict[str, Any] = {
             "line": key,
-            "remaining_m": float(np.sqrt(np.mean(amp**2))),
+            "remaining_m": left,
             "before_m": float(np.sqrt(np.mean(before**2))),
             "covered_by_recommended": key in covered or "all" in covered,
-            "status": "no catalogued cause",
+            "status": "undecided" if accounted else "no catalogued cause",
+            "accounted_for_by": sorted(accounted, key=lambda a: a["remaining_m"]),
             "law": None,
         }
         if len(pts) >= 4 and variables:

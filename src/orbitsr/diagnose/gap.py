@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from orbitsr.diagnose.answer import next_runs, unexplained_lines
+from orbitsr.diagnose.answer import AMBIGUOUS, best_scored, next_runs, unexplained_lines
 from orbitsr.diagnose.budget import Outcome, budget, predict_points
 from orbitsr.diagnose.campaign import group_points
 from orbitsr.diagnose.causes import Context, candidate_causes
@@ -45,7 +45,7 @@ from orbitsr.diagnose.decompose import (
     terms_for,
 )
 from orbitsr.diagnose.posterior import THRESHOLD, Design, Selection, explicit_design, lopo, select
-from orbitsr.diagnose.rows import cause_rows
+from orbitsr.diagnose.rows import weigh_causes
 from orbitsr.diagnose.where import load_rows, present, where_rows
 from orbitsr.discovery import discover, nearest_source, orbit_data
 from orbitsr.exceptions import GapError
@@ -353,7 +353,10 @@ def _answer(
         {
             "missing_effects": missing,
             "nuisances": nuisances,
-            "no_catalogued_cause": [u["line"] for u in unexplained],
+            "no_catalogued_cause": [
+                u["line"] for u in unexplained if u["status"] == "no catalogued cause"
+            ],
+            "undecided": [u["line"] for u in unexplained if u["status"] == "undecided"],
             "below_threshold": below,
             "p_none": sel.posterior.get(frozenset(), 0.0),
             "threshold": threshold,
@@ -461,9 +464,18 @@ def gap(
             "validation figure (the points judged also chose the model)"
         )
     bud = budget(outcome, decomposed[0].keys)
-    rows = cause_rows(ev, sel, [*missing, *nuisance])
-    unexplained = unexplained_lines(ev, sel)
+    weighed = weigh_causes(ev, sel, [*missing, *nuisance])
+    rows = [row for row, _, _ in weighed]
+    # each cause below the threshold added alone to the recommended model: what it
+    # would explain by itself, not with the company of its best model
+    undecided = [
+        (row, (*sel.recommended.model, c))
+        for row, s, c in weighed
+        if not row["recommended"] and AMBIGUOUS <= row["probability"] < threshold and s.usable
+    ]
+    unexplained = unexplained_lines(ev, sel, undecided)
     answer, more = _answer(rows, sel, bud, unexplained, threshold)
+    answer["best_scored"] = best_scored(ev, sel)
     notes += more
     probs = {"none": sel.posterior.get(frozenset(), 0.0), **sel.effect_probability}
     runs = [

@@ -18,7 +18,7 @@ from orbitsr.diagnose.cause import Cause
 from orbitsr.diagnose.cv import Evaluator
 from orbitsr.diagnose.posterior import Scored, Selection
 
-__all__ = ["cause_rows", "display", "orbit_gap", "rms", "validation_gap"]
+__all__ = ["display", "orbit_gap", "rms", "validation_gap", "weigh_causes"]
 
 
 def orbit_gap(diff: np.ndarray) -> float:
@@ -121,8 +121,11 @@ def _sigmoid(x: float) -> float:
     return 1.0 / (1.0 + math.exp(-min(max(x, -700.0), 700.0)))
 
 
-def cause_rows(ev: Evaluator, sel: Selection, causes: list[Cause]) -> list[dict[str, Any]]:
-    """One row per effect and kind: its best variant's best model, described."""
+def weigh_causes(
+    ev: Evaluator, sel: Selection, causes: list[Cause]
+) -> list[tuple[dict[str, Any], Scored, Cause]]:
+    """One row per effect and kind: its best variant's best model, described, with the
+    model and the variant."""
     best: dict[tuple[str, str], tuple[Cause, Scored]] = {}
     for c in causes:
         if not any(any(d.key == c.key for d in s.model) for s in sel.scored.values()):
@@ -132,7 +135,7 @@ def cause_rows(ev: Evaluator, sel: Selection, causes: list[Cause]) -> list[dict[
         if k not in best or (s.usable, s.score) > (best[k][1].usable, best[k][1].score):
             best[k] = (c, s)
     rec = sel.recommended
-    rows: list[dict[str, Any]] = []
+    rows: list[tuple[dict[str, Any], Scored, Cause]] = []
     for c, s in best.values():
         without = tuple(d for d in s.model if d.key != c.key)
         base = sel.scored.get(frozenset(d.key for d in without))
@@ -145,25 +148,30 @@ def cause_rows(ev: Evaluator, sel: Selection, causes: list[Cause]) -> list[dict[
             prob = sel.nuisance_probability.get(c.key, _sigmoid(evidence))
         else:
             prob = _sigmoid(evidence) if math.isfinite(evidence) else 0.0
-        rows.append(
-            {
-                "effect": c.effect,
-                "kind": kind,
-                "variant": c.variant
-                + (" (the model's own lines, resized and turned)" if resized else ""),
-                "description": c.description,
-                "scaling": c.scaling,
-                "probability": prob,
-                "recommended": any(d.key == c.key for d in rec.model),
-                "score": s.score,
-                "evidence": evidence,
-                "in_model": [d.effect for d in s.model if d.key != c.key],
-                "parameters": _parameters(s, c),
-                "components": c.components,
-                "validation_after_m": validation_gap(ev, sel, s),
-                "physical": s.usable,
-                "flags": s.flags,
-            }
+        row = {
+            "effect": c.effect,
+            "kind": kind,
+            "variant": c.variant
+            + (" (the model's own lines, resized and turned)" if resized else ""),
+            "description": c.description,
+            "scaling": c.scaling,
+            "probability": prob,
+            "recommended": any(d.key == c.key for d in rec.model),
+            "score": s.score,
+            "evidence": evidence,
+            "in_model": [d.effect for d in s.model if d.key != c.key],
+            "parameters": _parameters(s, c),
+            "components": c.components,
+            "validation_after_m": validation_gap(ev, sel, s),
+            "physical": s.usable,
+            "flags": s.flags,
+        }
+        rows.append((row, s, c))
+    rows.sort(
+        key=lambda rs: (
+            not rs[0]["recommended"],
+            -float(rs[0]["probability"]),
+            -float(rs[0]["score"]),
         )
-    rows.sort(key=lambda r: (not r["recommended"], -float(r["probability"]), -float(r["score"])))
+    )
     return rows
