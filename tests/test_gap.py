@@ -292,6 +292,24 @@ def test_a_line_two_tied_causes_explain_is_undecided_not_unexplained():
     assert best["after_m"] < 0.25 * doc["answer"]["after_m"]
 
 
+def test_one_points_gap_has_the_se_of_its_noise_and_it_is_calibrated():
+    """One pair split in time: the judged point has no scatter over points, so the gap's
+    SE is its phasors' noise. The model lacks a 10 µm 3p (no catalogued cause acts
+    there): over ten noise draws the gap after stays within 5 SEs of 10 µm and its
+    spread matches the stated SE (the 95 % range of sd/σ for ten draws is 0.55-1.45)."""
+    measured = {**BASE_LINES, 3.0: (0j, 10e-6 * np.exp(0.3j))}
+    afters, ses = [], []
+    for seed in range(10):
+        m = lines_run(measured, seconds=120, seed=seed, name="m.h5")
+        s = lines_run(BASE_LINES, seconds=120, sigma=0.0, name="s.h5")
+        a = gap(m, s).to_dict()["answer"]
+        assert a["se_from"] == "noise" and a["missing_effects"] == []
+        assert abs(a["after_m"] - 10e-6) < 5 * a["after_se_m"]
+        afters.append(a["after_m"])
+        ses.append(a["after_se_m"])
+    assert 0.5 < np.std(afters, ddof=1) / np.mean(ses) < 1.6
+
+
 def test_a_mis_sized_effect_is_no_missing_effect_and_every_probability_is_stated():
     """The model's planet runout is 0.8 of the rig's, its carrier runout 10 % off: resizes,
     whichever cause carries them (a gain, or a free phasor read as the model's own lines

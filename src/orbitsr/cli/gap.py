@@ -268,6 +268,7 @@ def render_gap(doc: dict[str, Any], show_all: bool = False) -> None:
         f"{_um(a['noise_floor_m'])} µm); naive baseline "
         f"{_pm(a['baseline_after_m'], a['baseline_after_se_m'])}"
         + (" [bold]— the baseline does better[/bold]" if a["baseline_wins"] else "")
+        + ("; SEs from the judged point's noise alone" if a.get("se_from") == "noise" else "")
     )
     best = a.get("best_scored")
     if best is not None:

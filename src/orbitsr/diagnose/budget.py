@@ -52,6 +52,9 @@ class Prediction:
     baseline: np.ndarray
     floor: np.ndarray
     recommended: list[str]
+    # the orbit gap's standard error from the point's own phasor noise (delta
+    # method), m: before, after, after the baseline
+    noise_se: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclass
@@ -65,6 +68,12 @@ class Outcome:
 def _lines(r: np.ndarray) -> np.ndarray:
     """Per line √(|F|² + |B|²) of a (K, 2) array."""
     return np.sqrt(np.sum(np.abs(r) ** 2, axis=1))
+
+
+def _noise_se(diff: np.ndarray, var: np.ndarray) -> float:
+    """SE of √Σ|d|² from each cell's noise variance ``var`` (per real part), m."""
+    g2 = float(np.sum(np.abs(diff) ** 2))
+    return math.sqrt(float(np.sum(np.abs(diff) ** 2 * var)) / g2) if g2 > 0 else 0.0
 
 
 def baseline_remaining(ev: Evaluator, train: tuple[int, ...], i: int) -> np.ndarray:
@@ -91,15 +100,22 @@ def _predict(ev: Evaluator, sel: Selection, train: tuple[int, ...], i: int) -> P
     nuis = tuple(c for c in rec if c.kind != "missing_effect")
     p = ev.pairs[i]
     full, part = ev.fit(rec, train), ev.fit(nuis, train)
+    after = p.measured.phasor - ev.corrected(full, i)
+    base = baseline_remaining(ev, train, i)
     return Prediction(
         pair=i,
         before=_lines(p.difference),
         nuisance=_lines(p.measured.phasor - ev.corrected(part, i)),
-        after=_lines(p.measured.phasor - ev.corrected(full, i)),
+        after=_lines(after),
         averaged=_lines(p.measured.phasor - averaged(ev, sel, train, i)),
-        baseline=_lines(baseline_remaining(ev, train, i)),
+        baseline=_lines(base),
         floor=np.sqrt(np.sum(2.0 * p.difference_var, axis=1)),
         recommended=sorted(sel.recommended.hypothesis),
+        noise_se=(
+            _noise_se(p.difference, p.difference_var),
+            _noise_se(after, p.difference_var),
+            _noise_se(base, p.difference_var),
+        ),
     )
 
 
@@ -168,11 +184,15 @@ def _rms(x: np.ndarray) -> float:
     return float(math.sqrt(np.mean(x**2))) if x.size else 0.0
 
 
-def _rms_se(x: np.ndarray) -> float | None:
-    """Standard error of an RMS over points (delta method on the mean square)."""
+def _rms_se(x: np.ndarray, noise: np.ndarray | None = None) -> float | None:
+    """Standard error of an RMS over points (delta method on the mean square).
+
+    One point has no scatter to judge by: its SE is then its phasors' noise
+    (``noise``, the point's own SE), or None without it.
+    """
     n = x.size
     if n < 2:
-        return None  # one point has no scatter to judge by
+        return float(noise[0]) if noise is not None and noise.size else None
     r = _rms(x)
     if r == 0:
         return 0.0
@@ -222,12 +242,16 @@ def budget(outcome: Outcome, keys: list[str]) -> dict[str, Any]:
             lines.append(row)
     tot = {n: np.sqrt(np.sum(v**2, axis=1)) for n, v in stack.items()}  # per point
     total = _split(tot["before"], tot["nuisance"], tot["after"], tot["averaged"], tot["floor"])
+    noise = np.array([p.noise_se for p in pr]).reshape(-1, 3)
     total |= {
-        "before_se_m": _rms_se(tot["before"]),
-        "after_se_m": _rms_se(tot["after"]),
+        "before_se_m": _rms_se(tot["before"], noise[:, 0]),
+        "after_se_m": _rms_se(tot["after"], noise[:, 1]),
         "after_averaged_se_m": _rms_se(tot["averaged"]),
         "baseline_after_m": _rms(tot["baseline"]),
-        "baseline_after_se_m": _rms_se(tot["baseline"]),
+        "baseline_after_se_m": _rms_se(tot["baseline"], noise[:, 2]),
+        # "points": the scatter over the judged points; "noise": one point, its phasors'
+        # noise alone (what another record of the same point would move it by)
+        "se_from": "points" if len(pr) > 1 else "noise",
         "per_point": [
             {
                 "pair": p.pair,

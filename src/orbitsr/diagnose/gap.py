@@ -367,6 +367,7 @@ def _answer(
             "after_se_m": tot.get("after_se_m"),
             "baseline_after_m": base,
             "baseline_after_se_m": tot.get("baseline_after_se_m"),
+            "se_from": tot.get("se_from"),
             "noise_floor_m": tot["noise_floor_m"],
             "baseline_wins": baseline_wins,
         },
