@@ -384,6 +384,62 @@ def test_contact_ratio_of_the_grc_sun_mesh() -> None:
     assert 1.0 < contact_ratio(39, 99, mt, math.radians(20), internal=True) < 2.0
 
 
+def _entries(planet: int, ring: int, sun: int, mt: float, alpha: float) -> tuple[float, float]:
+    """Tooth-by-tooth: the planet angle (turning backwards, as in the carrier frame) at
+    which a new pair first enters contact at the sun mesh and at the ring mesh.
+
+    Each loaded planet flank is an involute; its contact point lies on the mesh's line
+    of action at the base-circle arc from its origin to the line's tangency point.
+    Sun mesh (pitch point at planet angle π): loaded flank = each tooth's leading side,
+    origin at its pitch crossing + inv α, tangency at π − α; the pair enters at the
+    planet's tip. Ring mesh (pitch point at 0): the other side, origin at its pitch
+    crossing − inv α, tangency at α; the pair enters at the ring's tip.
+    """
+    inv = math.tan(alpha) - alpha
+    rp, rr, rs = mt * planet / 2, mt * ring / 2, mt * sun / 2
+    rbp = rp * math.cos(alpha)
+    s_enter_sun = math.sqrt((rp + mt) ** 2 - rbp**2)  # from the planet's tangency point
+    ring_tip = math.sqrt((rr - mt) ** 2 - (rr * math.cos(alpha)) ** 2)
+    s_enter_ring = rp * math.sin(alpha) - (rr * math.sin(alpha) - ring_tip)
+    assert rs > 0 and 0 < s_enter_ring < s_enter_sun
+    half = math.pi / (2 * planet)  # half a standard tooth's thickness, as an angle
+    teeth = 2 * math.pi * np.arange(planet) / planet
+    delta = np.linspace(0.0, -2 * 2 * math.pi / planet, 200_001)  # two mesh cycles
+
+    def wrapped(a: np.ndarray) -> np.ndarray:
+        return np.mod(a + math.pi, 2 * math.pi) - math.pi
+
+    # arc positions (m) of every loaded flank's contact, for every planet angle
+    sun = rbp * wrapped(teeth[None, :] + half + inv + delta[:, None] - (math.pi - alpha))
+    ring = rbp * wrapped(alpha - (teeth[None, :] - half - inv + delta[:, None]))
+    # sun side: contacts run towards the tangency point (s falls) and enter at the tip
+    hit_sun = np.flatnonzero(((sun[:-1] > s_enter_sun) & (sun[1:] <= s_enter_sun)).any(axis=1))
+    # ring side: contacts run away from it (s grows) and enter at the ring's tip
+    hit_ring = np.flatnonzero(
+        ((ring[:-1] < s_enter_ring) & (ring[1:] >= s_enter_ring)).any(axis=1)
+    )
+    return float(-delta[hit_sun[0]]), float(-delta[hit_ring[0]])
+
+
+@pytest.mark.parametrize("planet", [39, 40, 27])
+def test_ring_sun_mesh_phase_from_the_tooth_geometry(planet: int) -> None:
+    """The closed form against a tooth-by-tooth count of involute contacts: for the
+    GRC's 39-tooth planet (0.228 cycles), an even count (half a cycle more) and another
+    odd one, with the ring and sun sized to fit."""
+    from orbitsr.sim.dynamic.params import ring_sun_mesh_phase
+
+    mt, alpha = 10e-3 / math.cos(math.radians(7.5)), math.radians(20)
+    sun, ring = (21, 99) if planet == 39 else (21, 21 + 2 * planet)
+    at_sun, at_ring = _entries(planet, ring, sun, mt, alpha)
+    cycle = 2 * math.pi / planet
+    # the ring's cycle leads by γ: it enters γ cycles before the sun does
+    measured = ((at_sun - at_ring) / cycle) % 1.0
+    expected = ring_sun_mesh_phase(sun, planet, ring, mt, alpha)
+    assert min(abs(measured - expected), 1 - abs(measured - expected)) < 1e-4
+    if planet == 39:
+        assert expected == pytest.approx(0.228, abs=0.001)
+
+
 def test_dynamic_table_is_checked() -> None:
     with pytest.raises(CaseError, match="steps_per_mesh"):
         DynamicSpec(steps_per_mesh=5)

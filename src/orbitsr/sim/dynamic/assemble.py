@@ -290,9 +290,10 @@ def assemble(
         else (spec.ring_stiffness_variation)
     )
     d_r, hi_r, lo_r = _rect(v_r, geo.ring_contact_ratio)
+    ring_sun = geo.ring_sun_phase if spec.ring_sun_mesh_phase is None else spec.ring_sun_mesh_phase
     phase0 = np.r_[
         np.mod(-sun_t * psi / (2 * np.pi), 1.0),
-        np.mod(ring_t * psi / (2 * np.pi) + spec.ring_sun_mesh_phase, 1.0),
+        np.mod(ring_t * psi / (2 * np.pi) + ring_sun, 1.0),
     ]
     duty = np.r_[np.full(npl, d_s), np.full(npl, d_r)]
     k_hi = np.r_[np.full(npl, hi_s), np.full(npl, hi_r)]
@@ -367,6 +368,7 @@ def assemble(
             "ring_face_overlap": float(overlap[-1]),
             "sun_contact_ratio": geo.sun_contact_ratio,
             "ring_contact_ratio": geo.ring_contact_ratio,
+            "ring_sun_mesh_phase": ring_sun,
             "sun_mesh_damping_N_s_per_m": float(cmesh[0]),
             "ring_mesh_damping_N_s_per_m": float(cmesh[-1]),
         },

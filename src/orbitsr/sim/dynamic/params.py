@@ -14,7 +14,7 @@ from typing import Any
 
 from orbitsr.exceptions import CaseError
 
-__all__ = ["DynamicSpec", "GearGeometry", "contact_ratio"]
+__all__ = ["DynamicSpec", "GearGeometry", "contact_ratio", "ring_sun_mesh_phase"]
 
 
 @dataclass
@@ -61,9 +61,12 @@ class DynamicSpec:
         face overlap ε_β = b sin β / (π m_n) (0.914 and 0.945) spreads the
         slices' contact cycles, so the stiffness cycle is continuous and its
         first harmonic is ``stiffness_variation`` × sinc(ε_β) (0.093, 0.058).
-    ring_sun_mesh_phase : float
-        Phase of the ring meshes' contact cycle after the sun meshes', in mesh
-        cycles (depends on tooth thicknesses; 0 for lack of data).
+    ring_sun_mesh_phase : float or None
+        Phase of each planet's ring-mesh contact cycle ahead of its sun-mesh
+        cycle, in mesh cycles. None (the default): from the geometry, for
+        standard tooth thicknesses (:func:`ring_sun_mesh_phase`; 0.228 for the
+        GRC). Give a number where the gears' tooth thicknesses are known to
+        differ.
     coupling_teeth, coupling_pitch_radius_m : float
         The dynamometer gear coupling.
     coupling_friction, coupling_friction_spread : float
@@ -128,7 +131,7 @@ class DynamicSpec:
     support_damping_ratio: float = 0.02
     bearing_damping_ratio: float = 0.02
     ring_stiffness_variation: float | None = None
-    ring_sun_mesh_phase: float = 0.0
+    ring_sun_mesh_phase: float | None = None
     sun_face_width_mm: float = 220.0
     ring_face_width_mm: float = 227.5
     coupling_teeth: int = 60
@@ -208,6 +211,31 @@ def contact_ratio(
     return (a1 + a2 - (r1 + r2) * math.sin(alpha)) / pitch
 
 
+def ring_sun_mesh_phase(sun: int, planet: int, ring: int, module_t: float, alpha: float) -> float:
+    """How far (mesh cycles, in [0, 1)) a planet's ring-mesh contact cycle leads its
+    sun-mesh cycle, for standard (unshifted, half-pitch-thick, full-depth) teeth.
+
+    A cycle starts when a tooth pair enters contact (then two pairs mesh for the
+    contact ratio's fractional part). The sun and ring pitch points sit at
+    opposite ends of the planet's diameter, and the two meshes load opposite
+    flanks of its teeth (both push the planet forwards): with a half-pitch tooth
+    the loaded flanks pass the two pitch points together for an odd planet tooth
+    count, half a cycle apart for an even one, i.e. (Z_P − 1)/2 pitches. Each
+    mesh enters contact its approach length before its pitch point: at the sun
+    mesh (the sun drives) where the planet's tip cuts the line of action,
+    a_s = √(r_aP² − r_bP²) − r_P sin α; at the ring mesh (the planet drives,
+    seen from the carrier) where the ring's tip does,
+    a_r = r_R sin α − √(r_aR² − r_bR²). So the ring's cycle leads by
+    (a_r − a_s)/p_b + (Z_P − 1)/2, mod 1 (p_b the base pitch).
+    """
+    c, s = math.cos(alpha), math.sin(alpha)
+    rp, rr = module_t * planet / 2, module_t * ring / 2
+    a_s = math.sqrt((rp + module_t) ** 2 - (rp * c) ** 2) - rp * s
+    a_r = rr * s - math.sqrt((rr - module_t) ** 2 - (rr * c) ** 2)
+    pitch = math.pi * module_t * c
+    return ((a_r - a_s) / pitch + (planet - 1) / 2) % 1.0
+
+
 @dataclass(frozen=True)
 class GearGeometry:
     """Base radii, centre distance and contact ratios of the stage."""
@@ -218,6 +246,7 @@ class GearGeometry:
     centre_distance: float
     sun_contact_ratio: float
     ring_contact_ratio: float
+    ring_sun_phase: float  # standard teeth: see ring_sun_mesh_phase
 
     @classmethod
     def of(
@@ -232,4 +261,5 @@ class GearGeometry:
             centre_distance=mt * (sun + planet) / 2,
             sun_contact_ratio=contact_ratio(sun, planet, mt, alpha),
             ring_contact_ratio=contact_ratio(planet, ring, mt, alpha, internal=True),
+            ring_sun_phase=ring_sun_mesh_phase(sun, planet, ring, mt, alpha),
         )
