@@ -187,7 +187,10 @@ def short_run():
 
 
 _NOTEBOOK_INTERRUPT = """
-import _thread, threading, time
+import _thread, signal, threading, time
+# a notebook's kernel has Python's Ctrl-C handler; a process started in the background
+# (CI's) inherits SIGINT ignored, and interrupt_main then does nothing at all
+signal.signal(signal.SIGINT, signal.default_int_handler)
 from orbitsr.discovery import discover
 from orbitsr.search import OperonSearch
 from orbitsr.sim import load_case, simulate
@@ -207,17 +210,15 @@ except KeyboardInterrupt:
 
 
 @requires_operon
-@pytest.mark.xfail(
-    strict=False,
-    reason="known: in CI's fresh non-editable install the 1 s interrupt did not reach the "
-    "search (the script printed NOT INTERRUPTED, 2026-12-19); in a development install it "
-    "stops the search. Open: where the interrupt is lost",
-)
 def test_an_operon_search_in_the_library_raises_keyboardinterrupt_and_stops():
     """What Ctrl-C does to a notebook: KeyboardInterrupt in the main thread, mid-search.
 
     In a fresh interpreter: in the test session, earlier tests' Operon runs and signal
     handling make the search's timing (and so where the interrupt lands) depend on order.
+    It was flaky (an xfail) until 2026-12-20: CI starts the suite in the background, so
+    SIGINT arrived ignored, Python then installs no Ctrl-C handler and
+    ``_thread.interrupt_main`` does nothing (the script printed NOT INTERRUPTED). The
+    script now installs the handler a notebook's kernel has.
     """
     out = subprocess.run(
         [sys.executable, "-c", _NOTEBOOK_INTERRUPT],
