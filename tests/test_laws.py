@@ -418,15 +418,25 @@ def test_lawgen2_forward_laws_have_the_true_form_and_constants(lawgen2_laws: dic
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="the table seeks one law per line, for its larger whirl on average; lawgen2's "
-    "backward-whirl laws abs_F, two_var and sign_change sit under a larger constant forward "
-    "whirl of the same line and are not searched (docs/laws.md, Limits)",
-)
 def test_lawgen2_backward_whirl_laws_are_searched(lawgen2_laws: dict) -> None:
+    """lawgen2's backward-whirl laws (abs_F, two_var, sign_change, inverse_n) sit under a
+    constant forward whirl of the same line, which may be the larger: the varying smaller
+    whirl has its own law (``LINE_backward``), and it gives that whirl's true amplitude at
+    every run. A constant smaller whirl (every other case's) gets none."""
     backward = [c for c, (law, *_rest) in lawgen2_laws.items() if law.whirl == "backward"]
-    assert backward
-    for case in backward:
-        law, _truth, _result, found = lawgen2_laws[case]
-        assert found.data.whirl == law.whirl, case
+    assert len(backward) >= 4
+    for case, (law, truth, result, _found) in lawgen2_laws.items():
+        mine = [f for f in result.laws if f.data.line == law.component]
+        whirls = {f.data.whirl: f for f in mine}
+        if law.whirl == "forward":  # the backward whirl is constant in these cases
+            assert [f.data.whirl for f in mine] == ["forward"], case
+            continue
+        assert "backward" in whirls, (case, [f.component for f in mine])
+        found = whirls["backward"]
+        want = _truth_amplitudes(truth, law.component, "backward")
+        names = result.variables
+        inv = {v: k for k, v in LG2_SYMBOLS.items()}
+        x = np.array([[r["operating_point"][inv[v]] for v in names] for r in truth["runs"]])
+        got = np.asarray(found.selected.predict(x), float) * 1e6
+        tol = LAWGEN2_TOL_UM + LAWGEN2_TOL_REL * want
+        assert np.all(np.abs(got - want) <= tol), (case, found.law_text(names), got, want)

@@ -119,7 +119,7 @@ def _render(doc: dict[str, Any], show_all: bool) -> None:
     from rich.markup import escape
     from rich.table import Table
 
-    from orbitsr.law.names import legend, range_text, symbol
+    from orbitsr.law.names import amplitude_symbol, legend, range_text, symbol
 
     con = _console()
     names = list(doc["variables"])
@@ -130,7 +130,7 @@ def _render(doc: dict[str, Any], show_all: bool) -> None:
         if law["expression"] is None:
             con.print(head + ": no law" + "".join(f"\n  ! {escape(f)}" for f in law["flags"]))
             continue
-        amp = "A_" + law["component"].split("_")[-1]
+        amp = amplitude_symbol(law)
         con.print(head)
         con.print(f"  [bold]{escape(amp)} = {escape(law['law_um'])} µm[/bold]")
         con.print(f"  {escape(_constants(law))}")

@@ -138,8 +138,9 @@ def laws(
             f"{', '.join(c.component for c in comps[:3]) or 'carrier_1p'}; give None for "
             "every component"
         )
-    if wanted is not None:
-        comps = [table.component(c) for c in wanted]
+    if wanted is not None:  # a line's name stands for its every tabulated whirl
+        picked = {c.component: c for name in wanted for c in table.of_line(name)}
+        comps = list(picked.values())
     x = table.matrix()
     names = list(table.variables)
     found = []

@@ -16,6 +16,7 @@ from sympy.printing.str import StrPrinter
 __all__ = [
     "SYMBOLS",
     "UNITS",
+    "amplitude_symbol",
     "amplitude_text",
     "describe",
     "form_text",
@@ -214,3 +215,10 @@ def describe(cand: Any, variables: list[str]) -> str:
         )
         return f"|{inner}| (complex A, B, C)"
     return law_text(cand.expression, variables)
+
+
+def amplitude_symbol(law: dict[str, Any]) -> str:
+    """``A_2p`` for a line's law, ``A_2p,backward`` for its smaller whirl's."""
+    line = law.get("line", law["component"])
+    tail = "" if law["component"] == line else f",{law['whirl']}"
+    return "A_" + line.split("_")[-1] + tail

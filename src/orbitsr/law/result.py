@@ -113,6 +113,7 @@ class Law:
         sel_ = self.selection
         return {
             "component": d.component,
+            "line": d.line,
             "frequency_hz": d.frequency_hz,
             "order": d.order,
             "whirl": d.whirl,

@@ -39,6 +39,9 @@ MIN_RUNS = 3
 MIN_WINDOW_SAMPLES = 100
 PRESENT_Z = 5.0  # a component is tabulated where it stands this many SE clear in some run
 PRESENT_M = 5e-8
+# the smaller whirl of a line gets a law of its own when it stands clear of the noise
+# and its amplitude is not one constant over the runs: χ² of the constant this improbable
+OTHER_WHIRL_P = 1e-3
 VARYING = 1e-9  # relative spread below which a variable is constant (round-off)
 VARY_Z = 5.0  # a variable varies when runs differ by this many SEs of their means …
 BATCHES = 16  # … (SE of a run's mean from this many batch means, robust to colour)
@@ -55,18 +58,23 @@ class ComponentData:
     Attributes
     ----------
     component : str
+        The line (``main_shaft_2p``) for its larger whirl on average; the line and
+        the whirl (``main_shaft_2p_backward``) for the smaller one, tabulated
+        where it stands clear of the noise and varies over the runs.
     frequency_hz : float
         At the first run's speed.
     order : float
         Carrier orders.
     whirl : str
-        ``forward`` or ``backward``: the larger on average, whose law is sought.
+        ``forward`` or ``backward``: the whirl whose law is sought.
     phasor : complex ndarray (R,)
         The dominant whirl's phasor in each run, m.
     var : ndarray (R,)
         Its per-axis variance, m².
     other_amplitude_m : ndarray (R,)
         The other whirl's amplitude.
+    line : str
+        The line, whichever whirl (``main_shaft_2p``).
     """
 
     component: str
@@ -76,6 +84,7 @@ class ComponentData:
     phasor: np.ndarray
     var: np.ndarray
     other_amplitude_m: np.ndarray
+    line: str
 
     @property
     def amplitude_m(self) -> np.ndarray:
@@ -105,13 +114,28 @@ class LawTable:
         return np.column_stack([self.variables[v] for v in self.variables])
 
     def component(self, name: str) -> ComponentData:
-        for c in self.components:
-            if c.component == name:
-                return c
+        return self.of_line(name)[0]
+
+    def of_line(self, name: str) -> list[ComponentData]:
+        """The components ``name`` stands for: one (``main_shaft_2p_backward``) or a
+        line's every tabulated whirl, the larger first (``main_shaft_2p``)."""
+        exact = [c for c in self.components if c.component == name]
+        if exact:
+            return exact + [c for c in self.components if c.line == name and c.component != name]
         names = [c.component for c in self.components]
         near = difflib.get_close_matches(name, names, n=1)
         hint = f" Did you mean {near[0]!r}?" if near else ""
         raise LawError(f"no component {name!r} in the table (it holds {', '.join(names)}).{hint}")
+
+
+def _whirl_varies(amp: np.ndarray, var: np.ndarray) -> bool:
+    """Whether amplitudes with per-run variances ``var`` are not one constant (χ² test)."""
+    from scipy import stats
+
+    w = 1.0 / var
+    mean = float(np.sum(w * amp) / np.sum(w))
+    chi2 = float(np.sum(w * (amp - mean) ** 2))
+    return bool(stats.chi2.sf(chi2, amp.size - 1) < OTHER_WHIRL_P)
 
 
 def _operating(decomposition: Decomposition) -> dict[str, float | None]:
@@ -424,17 +448,26 @@ def law_table(
         if not ((z >= PRESENT_Z) & (amp >= PRESENT_M)).any():
             continue
         dom = int(np.argmax(amp.mean(axis=0)))
-        comps.append(
-            ComponentData(
-                component=line_key(term),
-                frequency_hz=float(term.frequency_hz(kin)),
-                order=float(term.order),
-                whirl=("forward", "backward")[dom],
-                phasor=phasors[:, j, dom].copy(),
-                var=var[:, j, dom].copy(),
-                other_amplitude_m=amp[:, 1 - dom].copy(),
+        key = line_key(term)
+        whirls = [dom]
+        other = 1 - dom
+        if ((z[:, other] >= PRESENT_Z) & (amp[:, other] >= PRESENT_M)).any() and _whirl_varies(
+            amp[:, other], var[:, j, other]
+        ):
+            whirls.append(other)
+        for w in whirls:
+            comps.append(
+                ComponentData(
+                    component=key if w == dom else f"{key}_{('forward', 'backward')[w]}",
+                    frequency_hz=float(term.frequency_hz(kin)),
+                    order=float(term.order),
+                    whirl=("forward", "backward")[w],
+                    phasor=phasors[:, j, w].copy(),
+                    var=var[:, j, w].copy(),
+                    other_amplitude_m=amp[:, 1 - w].copy(),
+                    line=key,
+                )
             )
-        )
     if not comps:
         notes.append("no component stands clear of the noise in any run")
     return LawTable([r.name for r in runs], chosen, comps, notes)

@@ -416,7 +416,7 @@ def _laws(inp: ReportInputs) -> dict[str, Any] | None:
         return None
     import sympy as sp
 
-    from orbitsr.law.names import SYMBOLS, legend, range_text
+    from orbitsr.law.names import SYMBOLS, amplitude_symbol, legend, range_text
     from orbitsr.report.mathml import mathml
 
     result = inp.laws
@@ -430,7 +430,7 @@ def _laws(inp: ReportInputs) -> dict[str, Any] | None:
     laws = []
     for law, d in zip(result.laws, doc["laws"], strict=True):
         sel = law.selected
-        amp = "A_" + d["component"].split("_")[-1]
+        amp = amplitude_symbol(d)
         laws.append(
             {
                 "doc": d,
