@@ -97,6 +97,12 @@ def score(truth: dict, pairs: list, n_jobs: int = 1) -> dict:
         "p_withheld": probs.get(withheld, 0.0) if catalogued else None,
         "probabilities": probs,
         "no_catalogued_cause": ans["no_catalogued_cause"],
+        # lines a cause below the threshold would account for: line -> [(effect, kind)]
+        "undecided": {
+            u["line"]: [(c["effect"], c["kind"]) for c in u["accounted_for_by"]]
+            for u in result.unexplained
+            if u["status"] == "undecided"
+        },
         "before": ans["before_m"],
         "after": ans["after_m"],
         "after_se": ans["after_se_m"],
@@ -152,6 +158,17 @@ def summarise(rows: list[dict]) -> tuple[str, list[str]]:
     base = [_shrink(r["before"], r["baseline"]) for r in withheld] or [0.0]
     ours_all = [_shrink(r["before"], r["after"]) for r in rows] or [0.0]
     base_all = [_shrink(r["before"], r["baseline"]) for r in rows] or [0.0]
+    # where the withheld effect was not recommended: is it among an undecided line's causes?
+    missed = [r for r in withheld if r["withheld"] not in r["recommended"]]
+    offered = sum(
+        any(e == r["withheld"] for cs in r.get("undecided", {}).values() for e, _ in cs)
+        for r in missed
+    )
+    # where nothing is missing: a missing effect offered for an undecided line
+    alarms = sum(
+        any(k == "missing_effect" for cs in r.get("undecided", {}).values() for _, k in cs)
+        for r in clean
+    )
     secs = [r["seconds"] for r in rows]
     ratio = [r["seconds"] / r["decompose_seconds"] for r in rows if r["decompose_seconds"] > 0]
     ratio_text = f"{statistics.median(ratio):.2f}×" if ratio else "n/a"
@@ -168,6 +185,10 @@ def summarise(rows: list[dict]) -> tuple[str, list[str]]:
         f"| recommended missing effects that are real (precision) | {pct(right, len(recs))} "
         "| | ≥ 90 % |",
         f"| out of catalogue: no catalogued cause | {pct(ooc_silent, len(ooc))} | | ≥ 95 % |",
+        f"| withheld effect not recommended, offered for an undecided line "
+        f"| {pct(offered, len(missed))} | | |",
+        f"| nothing missing, yet a missing effect offered for an undecided line "
+        f"| {pct(alarms, len(clean))} | | 0 % |",
         f"| calibration error (ECE) / Brier | {ece:.3f} / {brier:.4f} | | ≤ 0.1 |",
         f"| median absolute test shrink, withheld cases | {100 * statistics.median(ours):.1f} % "
         f"| {100 * statistics.median(base):.1f} % | beats baseline |",
@@ -179,7 +200,9 @@ def summarise(rows: list[dict]) -> tuple[str, list[str]]:
     ]
     summary = (
         f"first {pct(first, len(withheld))}; silent {pct(silent, len(clean))}; precision "
-        f"{pct(right, len(recs))}; ooc {pct(ooc_silent, len(ooc))}; ECE {ece:.3f} Brier "
+        f"{pct(right, len(recs))}; ooc {pct(ooc_silent, len(ooc))}; undecided offers the "
+        f"missed withheld {pct(offered, len(missed))}, false {pct(alarms, len(clean))}; "
+        f"ECE {ece:.3f} Brier "
         f"{brier:.4f}; shrink {100 * statistics.median(ours):.1f} % vs baseline "
         f"{100 * statistics.median(base):.1f} %; {statistics.median(secs):.1f} s/campaign"
     )
