@@ -6,9 +6,9 @@
   of :mod:`orbitsr.law` (the same forms and description-length selection as
   ``orbitsr laws``): a discovered law of the unmodelled effect.
 - *Undecided*: such a line that a catalogued cause below the threshold would
-  account for (its best model leaves at most half the line's gap): the
-  catalogue explains it, the points do not say which cause. Each such cause
-  is listed with what it would leave.
+  account for (added alone to the recommended model, it leaves at most half
+  the line's gap): the catalogue explains it, the points do not say which
+  cause. Each such cause is listed with what it would leave.
 - *Which run next*: for two causes the points cannot separate, the operating
   variable on which their physics depends differently, and a value outside
   the campaign's span of it, with the probability that the model lacks one
@@ -123,9 +123,9 @@ def best_scored(ev: Evaluator, sel: Selection) -> dict[str, Any] | None:
     if not usable:
         return None
     best = max(usable, key=lambda s: s.score)
-    if model_key(best.model) == model_key(sel.recommended.model):
-        return None
     have, rec = model_key(best.model), model_key(sel.recommended.model)
+    if have == rec:
+        return None
     return {
         "adds": sorted(have - rec),
         "drops": sorted(rec - have),

@@ -35,7 +35,7 @@ from orbitsr.diagnose.answer import AMBIGUOUS, best_scored, next_runs, unexplain
 from orbitsr.diagnose.budget import Outcome, budget, predict_points
 from orbitsr.diagnose.campaign import group_points
 from orbitsr.diagnose.causes import Context, candidate_causes
-from orbitsr.diagnose.cv import Evaluator
+from orbitsr.diagnose.cv import Evaluator, conflicts
 from orbitsr.diagnose.decompose import (
     Pair,
     check_pair,
@@ -467,10 +467,11 @@ def gap(
     bud = budget(outcome, decomposed[0].keys)
     weighed = weigh_causes(ev, sel, [*missing, *nuisance])
     rows = [row for row, _, _ in weighed]
-    # each cause below the threshold added alone to the recommended model: what it
-    # would explain by itself, not with the company of its best model
+    # each cause below the threshold added alone to the recommended model (in place of a
+    # variant of its effect there): what it would explain by itself, not with the
+    # company of its best model
     undecided = [
-        (row, (*sel.recommended.model, c))
+        (row, (*(d for d in sel.recommended.model if not conflicts(d, c)), c))
         for row, s, c in weighed
         if not row["recommended"] and AMBIGUOUS <= row["probability"] < threshold and s.usable
     ]
