@@ -434,7 +434,7 @@ def test_ring_sun_mesh_phase_from_the_tooth_geometry(planet: int) -> None:
     cycle = 2 * math.pi / planet
     # the ring's cycle leads by γ: it enters γ cycles before the sun does
     measured = ((at_sun - at_ring) / cycle) % 1.0
-    expected = ring_sun_mesh_phase(sun, planet, ring, mt, alpha)
+    expected = ring_sun_mesh_phase(planet, ring, mt, alpha)
     assert min(abs(measured - expected), 1 - abs(measured - expected)) < 1e-4
     if planet == 39:
         assert expected == pytest.approx(0.228, abs=0.001)

@@ -68,7 +68,7 @@ class ComponentData:
     whirl : str
         ``forward`` or ``backward``: the whirl whose law is sought.
     phasor : complex ndarray (R,)
-        The dominant whirl's phasor in each run, m.
+        That whirl's phasor in each run, m.
     var : ndarray (R,)
         Its per-axis variance, m².
     other_amplitude_m : ndarray (R,)

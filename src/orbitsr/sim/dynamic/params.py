@@ -211,7 +211,7 @@ def contact_ratio(
     return (a1 + a2 - (r1 + r2) * math.sin(alpha)) / pitch
 
 
-def ring_sun_mesh_phase(sun: int, planet: int, ring: int, module_t: float, alpha: float) -> float:
+def ring_sun_mesh_phase(planet: int, ring: int, module_t: float, alpha: float) -> float:
     """How far (mesh cycles, in [0, 1)) a planet's ring-mesh contact cycle leads its
     sun-mesh cycle, for standard (unshifted, half-pitch-thick, full-depth) teeth.
 
@@ -261,5 +261,5 @@ class GearGeometry:
             centre_distance=mt * (sun + planet) / 2,
             sun_contact_ratio=contact_ratio(sun, planet, mt, alpha),
             ring_contact_ratio=contact_ratio(planet, ring, mt, alpha, internal=True),
-            ring_sun_phase=ring_sun_mesh_phase(sun, planet, ring, mt, alpha),
+            ring_sun_phase=ring_sun_mesh_phase(planet, ring, mt, alpha),
         )
