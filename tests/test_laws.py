@@ -417,6 +417,19 @@ def test_lawgen2_forward_laws_have_the_true_form_and_constants(lawgen2_laws: dic
     assert checked >= 6
 
 
+def test_a_law_under_a_root_prints_in_micrometres_inside_it() -> None:
+    """sign_change's amplitude law was printed 1e6·√(1.956e-16·F² − …): not pasteable.
+    A bare root or absolute value takes the µm factor inside; a coefficient stays out."""
+    from orbitsr.law.names import law_text
+
+    f = sp.Symbol("non_torque_load_kN", real=True)
+    names = ["non_torque_load_kN"]
+    root = sp.sqrt(1.956e-16 * f**2 - 2.241e-14 * f + 6.419e-13)
+    assert law_text(root, names) == "√(1.956e-4·F² - 0.02241·F + 0.6419)"
+    assert law_text(sp.Abs(-8e-7 + 1.4e-8 * f), names) == "|0.014·F - 0.8|"
+    assert law_text(1.2e-6 * sp.sqrt(f**2 + 2.32e4), names) == "1.2·√(F² + 23200)"
+
+
 @pytest.mark.slow
 def test_lawgen2_backward_whirl_laws_are_searched(lawgen2_laws: dict) -> None:
     """lawgen2's backward-whirl laws (abs_F, two_var, sign_change, inverse_n) sit under a

@@ -103,9 +103,21 @@ def _short_names(expr: sp.Expr, variables: list[str]) -> sp.Expr:
     return expr.xreplace(sub)
 
 
+def _in_um(expr_m: sp.Expr) -> sp.Expr:
+    """``expr_m`` (m) in µm. A bare square root or absolute value takes the factor
+    inside (``√(1.956e-4·F² − 0.02241·F + 0.6419)``, not ``1e6·√(1.956e-16·F² − …)``);
+    anything else takes it outside, where a number distributes over a sum."""
+    um = sp.Float(1e6, 15)
+    if isinstance(expr_m, sp.Pow) and expr_m.exp == sp.Rational(1, 2):
+        return sp.sqrt(sp.expand(um**2 * expr_m.base))
+    if isinstance(expr_m, sp.Abs):
+        return sp.Abs(sp.expand(um * expr_m.args[0]))
+    return expr_m * um
+
+
 def law_text(expr_m: sp.Expr, variables: list[str], digits: int = 4) -> str:
     """The law in µm with short variable names: ``0.0298·√(F² + 2.32e4)``."""
-    um = _short_names(expr_m * sp.Float(1e6, 15), variables)  # a number distributes over +
+    um = _short_names(_in_um(expr_m), variables)
     um = um.xreplace({f: sp.Float(f, digits) for f in um.atoms(sp.Float)})
     return pretty(um)
 
