@@ -179,7 +179,7 @@ def _um(x: float | None) -> str:
     if x is None:
         return "—"
     v = x * 1e6
-    if v == 0:
+    if abs(v) < 1e-6:  # below a picometre: the round-off of a difference of two gaps
         return "0"
     if abs(v) >= 100:
         return f"{v:.0f}"
@@ -284,12 +284,13 @@ def render_gap(doc: dict[str, Any], show_all: bool = False) -> None:
     bud = doc["budget"]
     table = Table(
         title=f"gap budget per line, µm ({bud['figure']} figure, RMS over points): before = "
-        "nuisances + causes + model form + noise floor; base. = the naive baseline's after",
+        "nuisances + causes + undecided + model form + noise floor (undec.: what the causes "
+        "below the threshold explain, weighted by their p); base. = the naive baseline's after",
         title_justify="left",
         box=box.SIMPLE_HEAD,
         padding=(0, 1),
     )
-    for col in ("line", "before", "nuis.", "causes", "form", "floor", "base."):
+    for col in ("line", "before", "nuis.", "causes", "undec.", "form", "floor", "base."):
         table.add_column(col, justify="left" if col == "line" else "right", no_wrap=True)
     rows = bud["lines"] if show_all else bud["lines"][:8]
     for r in [*rows, {"line": "total", **bud["total"]}]:
@@ -298,6 +299,7 @@ def render_gap(doc: dict[str, Any], show_all: bool = False) -> None:
             _um(r["before_m"]),
             _um(r["explained_by_nuisances_m"]),
             _um(r["explained_by_causes_m"]),
+            _um(r["explained_below_threshold_m"]),
             _um(r["model_form_residual_m"]),
             _um(r["noise_floor_m"]),
             _um(r["baseline_after_m"]),

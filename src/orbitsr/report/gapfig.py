@@ -11,13 +11,18 @@ __all__ = ["budget_bars"]
 _PARTS = (
     ("explained_by_causes_m", "explained by the recommended causes", "#1b9e77"),
     ("explained_by_nuisances_m", "explained by nuisances (offset, gains)", "#7570b3"),
+    (
+        "explained_below_threshold_m",
+        "undecided: causes below the threshold, weighted by their p",
+        "#a6d8c8",
+    ),
     ("model_form_residual_m", "model-form residual", "#d95f02"),
     ("noise_floor_m", "noise floor", "#bbbbbb"),
 )
 
 
 def budget_bars(budget: dict[str, Any], top: int = 12) -> str:
-    """Each line's gap before (µm) split into its four parts; the baseline's after as a tick."""
+    """Each line's gap before (µm) split into its five parts; the baseline's after as a tick."""
     rows = [{"line": "total", **budget["total"]}, *budget["lines"][:top]][::-1]
     fig = figure(8.0, 0.34 * len(rows) + 1.6)
     ax = fig.subplots()
