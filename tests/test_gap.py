@@ -292,6 +292,24 @@ def test_a_line_two_tied_causes_explain_is_undecided_not_unexplained():
     assert best["after_m"] < 0.25 * doc["answer"]["after_m"]
 
 
+def test_every_part_of_the_budget_is_shown_and_the_parts_add_up():
+    """The README pair's 1p read 43.8 µm before with parts summing to 0.08 µm: the part
+    the tied causes explain (weighted by their p) was computed but not shown."""
+    data = Path(__file__).resolve().parents[1] / "datasets"
+    args = ["gap", str(data / "grc-rated.h5"), str(data / "grc-flexible-model.h5")]
+    result = CliRunner().invoke(main, args, env={"COLUMNS": "100"})
+    assert result.exit_code == 0, result.output
+    head = next(
+        line for line in result.output.splitlines() if line.split()[:2] == ["line", "before"]
+    )
+    cols = head.split()
+    row = next(line for line in result.output.splitlines() if line.split()[:1] == ["carrier_1p"])
+    cells = dict(zip(cols, row.split(), strict=True))
+    parts = ("nuis.", "causes", "undec.", "form", "floor")
+    assert float(cells["before"]) == pytest.approx(sum(float(cells[c]) for c in parts), abs=0.15)
+    assert float(cells["undec."]) > 40  # the 43.8 µm 1p: carrier runout or flexibility
+
+
 def test_one_points_gap_has_the_se_of_its_noise_and_it_is_calibrated():
     """One pair split in time: the judged point has no scatter over points, so the gap's
     SE is its phasors' noise. The model lacks a 10 µm 3p (no catalogued cause acts
