@@ -552,9 +552,10 @@ def law_panels(law: Any, x: np.ndarray, names: list[str]) -> str:
     """
     data = law.data
     sel = law.selected
-    fig = figure(3.6 * len(names) + 0.6, 3.0)
+    fig = figure(3.6 * len(names) + 2.0, 3.0)  # the legend's room to the right
     axes = np.atleast_1d(fig.subplots(1, len(names)))
     amp, se = data.amplitude_m * UM, data.amplitude_se_m * UM
+    top = float(np.max(amp + 2 * se))
     for j, (ax, name) in enumerate(zip(axes, names, strict=True)):
         ax.errorbar(x[:, j], amp, yerr=2 * se, fmt="o", ms=4, color="#444", label="runs ±2 SE")
         if sel is not None and len(names) == 1:
@@ -568,12 +569,18 @@ def law_panels(law: Any, x: np.ndarray, names: list[str]) -> str:
                 curve = np.asarray(sel.predict(grid), float) * UM
             band = 2 * (sel.loo_rmse_m if math.isfinite(sel.loo_rmse_m) else 0.0) * UM
             ax.fill_between(grid[:, 0], curve - band, curve + band, color=MODEL_BAND, lw=0)
-            ax.plot(grid[:, 0], curve, color=color(data.component), lw=1.5, label="law ±2 LOO")
+            ax.plot(grid[:, 0], curve, color=color(data.line), lw=1.5, label="law ±2 LOO")
+            shown = curve[np.isfinite(curve)]
+            if shown.size:
+                top = max(top, float(np.max(shown + band)))
         elif sel is not None:
             ax.plot(x[:, j], np.asarray(sel.predict(x), float) * UM, "x", color="C3", label="law")
         ax.set_xlabel(name)
-        ax.set_ylim(bottom=0)  # an amplitude: a constant law must not look like a spread
-        if j == 0:
-            ax.set_ylabel(f"{data.component} {data.whirl} (µm)")
-        ax.legend(fontsize=7)
+    for ax in axes:
+        # an amplitude from 0 (a constant law must not look like a spread), with room
+        # above the highest point so that none sits on the frame
+        ax.set_ylim(0, 1.12 * top if top > 0 else 1.0)
+    axes[0].set_ylabel(f"{data.line} {data.whirl} (µm)")
+    _legend_outside(axes[-1], fontsize=7)
+    _tag_axes(fig, f"law-{data.component}")
     return svg(fig)
