@@ -384,7 +384,7 @@ def test_contact_ratio_of_the_grc_sun_mesh() -> None:
     assert 1.0 < contact_ratio(39, 99, mt, math.radians(20), internal=True) < 2.0
 
 
-def _entries(planet: int, ring: int, sun: int, mt: float, alpha: float) -> tuple[float, float]:
+def _entries(planet: int, ring: int, mt: float, alpha: float) -> tuple[float, float]:
     """Tooth-by-tooth: the planet angle (turning backwards, as in the carrier frame) at
     which a new pair first enters contact at the sun mesh and at the ring mesh.
 
@@ -396,12 +396,12 @@ def _entries(planet: int, ring: int, sun: int, mt: float, alpha: float) -> tuple
     crossing − inv α, tangency at α; the pair enters at the ring's tip.
     """
     inv = math.tan(alpha) - alpha
-    rp, rr, rs = mt * planet / 2, mt * ring / 2, mt * sun / 2
+    rp, rr = mt * planet / 2, mt * ring / 2
     rbp = rp * math.cos(alpha)
     s_enter_sun = math.sqrt((rp + mt) ** 2 - rbp**2)  # from the planet's tangency point
     ring_tip = math.sqrt((rr - mt) ** 2 - (rr * math.cos(alpha)) ** 2)
     s_enter_ring = rp * math.sin(alpha) - (rr * math.sin(alpha) - ring_tip)
-    assert rs > 0 and 0 < s_enter_ring < s_enter_sun
+    assert 0 < s_enter_ring < s_enter_sun
     half = math.pi / (2 * planet)  # half a standard tooth's thickness, as an angle
     teeth = 2 * math.pi * np.arange(planet) / planet
     delta = np.linspace(0.0, -2 * 2 * math.pi / planet, 200_001)  # two mesh cycles
@@ -425,12 +425,12 @@ def _entries(planet: int, ring: int, sun: int, mt: float, alpha: float) -> tuple
 def test_ring_sun_mesh_phase_from_the_tooth_geometry(planet: int) -> None:
     """The closed form against a tooth-by-tooth count of involute contacts: for the
     GRC's 39-tooth planet (0.228 cycles), an even count (half a cycle more) and another
-    odd one, with the ring and sun sized to fit."""
+    odd one, with the ring sized to fit a 21-tooth sun (whose size does not enter)."""
     from orbitsr.sim.dynamic.params import ring_sun_mesh_phase
 
     mt, alpha = 10e-3 / math.cos(math.radians(7.5)), math.radians(20)
-    sun, ring = (21, 99) if planet == 39 else (21, 21 + 2 * planet)
-    at_sun, at_ring = _entries(planet, ring, sun, mt, alpha)
+    ring = 99 if planet == 39 else 21 + 2 * planet  # a 21-tooth sun
+    at_sun, at_ring = _entries(planet, ring, mt, alpha)
     cycle = 2 * math.pi / planet
     # the ring's cycle leads by γ: it enters γ cycles before the sun does
     measured = ((at_sun - at_ring) / cycle) % 1.0
