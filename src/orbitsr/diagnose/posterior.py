@@ -37,6 +37,9 @@ __all__ = ["THRESHOLD", "Design", "Scored", "Selection", "explicit_design", "lop
 
 THRESHOLD = 0.9  # a missing effect is recommended at this probability or above
 RESIZED_R2 = 0.9  # a correction this well explained by resizing the model's lines is one
+# a resize leaves the line at most this many times the model's, turned by any angle
+# (|1 + g| <= RESIZE_BOUND): beyond it a correction adds more than it resizes
+RESIZE_BOUND = 2.0
 TOP_SINGLES = 3  # single-effect models whose nuisances are regrown, and that get a second
 # Effects whose correction has a direction fixed by physics (the sun's weight points
 # down): a constant addition to a constant line is a complex gain on it, so only
@@ -148,7 +151,7 @@ class _Search:
         if deficient or full.rank_deficient:
             flags.append("rank-deficient: the points cannot determine its parameters")
         for c in model:
-            if c.kind == "parameter_error" and abs(1.0 + _gain_change(full, c)) > 2.0:
+            if c.kind == "parameter_error" and abs(1.0 + _gain_change(full, c)) > RESIZE_BOUND:
                 # the resize test's bound, for the gains: a line more than twice the
                 # model's adds more than it resizes (a missing effect's)
                 flags.append("a gain beyond 2 adds more than it resizes")
@@ -204,7 +207,7 @@ class _Search:
         r2 = 1.0 - float(np.sum(np.abs(cv - g * sv) ** 2)) / cc
         # the corrected line at most twice the model's, turned by any angle: a
         # mis-phase by more than 60° is a correction larger than the line, no addition
-        return r2 >= RESIZED_R2 and abs(1.0 + g) <= 2.0
+        return r2 >= RESIZED_R2 and abs(1.0 + g) <= RESIZE_BOUND
 
     def greedy(self, start: Model, pool: list[Cause], limit: int = 4) -> Scored:
         """Add causes from ``pool`` while the score improves (at most ``limit``)."""
