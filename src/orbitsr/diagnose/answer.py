@@ -22,9 +22,9 @@ from typing import Any
 
 import numpy as np
 
-from orbitsr.diagnose.cv import Evaluator, Fit, Model, model_key
+from orbitsr.diagnose.cv import Evaluator, Model, model_key
 from orbitsr.diagnose.posterior import Selection
-from orbitsr.diagnose.rows import validation_gap
+from orbitsr.diagnose.rows import judged_remaining, validation_gap
 
 __all__ = ["DEPENDS_ON", "best_scored", "next_runs", "unexplained_lines"]
 
@@ -153,16 +153,6 @@ def _law(x: np.ndarray, y: np.ndarray, se: np.ndarray, names: list[str]) -> dict
     }
 
 
-def _remaining(ev: Evaluator, sel: Selection, model: Model) -> dict[int, np.ndarray]:
-    """Each judged point's measured phasors less ``model``'s correction of its simulation."""
-    out: dict[int, np.ndarray] = {}
-    for train, held in sel.design.folds:
-        fit: Fit = ev.fit(model, train)
-        for i in held:
-            out[i] = ev.pairs[i].measured.phasor - ev.corrected(fit, i)
-    return out
-
-
 def _line_rms(remaining: dict[int, np.ndarray], pts: list[int], k: int) -> float:
     return float(np.sqrt(np.mean([np.sum(np.abs(remaining[i][k]) ** 2) for i in pts])))
 
@@ -178,11 +168,11 @@ def unexplained_lines(
     recommended model plus that cause: a line one of them accounts for is
     *undecided*, not unexplained.
     """
-    remaining = _remaining(ev, sel, sel.recommended.model)
+    remaining = judged_remaining(ev, sel, sel.recommended.model)
     if not remaining:
         return []
     pts = sorted(remaining)
-    alternatives = [(row, _remaining(ev, sel, model)) for row, model in undecided or []]
+    alternatives = [(row, judged_remaining(ev, sel, model)) for row, model in undecided or []]
     first = ev.pairs[pts[0]]
     variables = {k: v for k, v in _variables(ev, tuple(pts)).items() if np.ptp(v) > 0}
     covered = {k for c in sel.recommended.model for k in c.components}

@@ -15,10 +15,17 @@ from typing import Any
 import numpy as np
 
 from orbitsr.diagnose.cause import Cause
-from orbitsr.diagnose.cv import Evaluator
+from orbitsr.diagnose.cv import Evaluator, Model
 from orbitsr.diagnose.posterior import Scored, Selection
 
-__all__ = ["display", "orbit_gap", "rms", "validation_gap", "weigh_causes"]
+__all__ = [
+    "display",
+    "judged_remaining",
+    "orbit_gap",
+    "rms",
+    "validation_gap",
+    "weigh_causes",
+]
 
 
 def orbit_gap(diff: np.ndarray) -> float:
@@ -106,15 +113,21 @@ def _parameters(scored: Scored, cause: Cause) -> dict[str, Any]:
     return out
 
 
+def judged_remaining(ev: Evaluator, sel: Selection, model: Model) -> dict[int, np.ndarray]:
+    """Each judged point's measured phasors less ``model``'s correction of its
+    simulation, the model fitted on the point's fold (K, 2 per point), m."""
+    out: dict[int, np.ndarray] = {}
+    for train, held in sel.design.folds:
+        fit = ev.fit(model, train)
+        for i in held:
+            out[i] = ev.pairs[i].measured.phasor - ev.corrected(fit, i)
+    return out
+
+
 def validation_gap(ev: Evaluator, sel: Selection, scored: Scored) -> float:
     """RMS over judged points of the orbit gap ``scored``'s model leaves (each point
     predicted from its fold's fitting points), m."""
-    gaps = []
-    for train, held in sel.design.folds:
-        fit = ev.fit(scored.model, train)
-        for i in held:
-            gaps.append(orbit_gap(ev.pairs[i].measured.phasor - ev.corrected(fit, i)))
-    return rms(gaps)
+    return rms([orbit_gap(r) for r in judged_remaining(ev, sel, scored.model).values()])
 
 
 def _sigmoid(x: float) -> float:
