@@ -257,8 +257,9 @@ def test_a_line_many_times_the_models_is_a_missing_effect_not_a_gain():
 
 
 def test_a_line_two_tied_causes_explain_is_undecided_not_unexplained():
-    """The README's example again: its 44 µm 1p is carrier runout or structural
-    flexibility, which one load cannot tell apart. The line is the catalogue's, not
+    """The README's example again: its 44 µm 1p is carrier runout or the model's 1p
+    rotor moment not turned into sun motion (main-shaft bending), which one load cannot
+    tell apart. The line is the catalogue's, not
     'no catalogued cause'; each cause alone would leave the noise floor; one of the two
     is missing with p ≈ 1; the 4p, which no catalogued cause carries in this form, stays
     unexplained."""
@@ -269,8 +270,8 @@ def test_a_line_two_tied_causes_explain_is_undecided_not_unexplained():
     assert one_p["status"] == "undecided"
     assert one_p["remaining_m"] > 40e-6
     by = {c["effect"]: c for c in one_p["accounted_for_by"]}
-    assert {"carrier_runout", "structural_flexibility"} <= set(by)
-    for effect in ("carrier_runout", "structural_flexibility"):
+    assert {"carrier_runout", "main_shaft_bending"} <= set(by)
+    for effect in ("carrier_runout", "main_shaft_bending"):
         assert by[effect]["kind"] == "missing_effect"
         assert by[effect]["remaining_m"] < 0.5e-6  # the floor is 0.08 µm on this line
     assert "carrier_1p" in doc["answer"]["undecided"]
@@ -278,14 +279,12 @@ def test_a_line_two_tied_causes_explain_is_undecided_not_unexplained():
     assert lines["main_shaft_4p"]["status"] == "no catalogued cause"
     assert "main_shaft_4p" in doc["answer"]["no_catalogued_cause"]
     pair = next(
-        r
-        for r in doc["next_runs"]
-        if set(r["causes"]) == {"carrier_runout", "structural_flexibility"}
+        r for r in doc["next_runs"] if set(r["causes"]) == {"carrier_runout", "main_shaft_bending"}
     )
     assert pair["either_probability"] > 0.99
     best = doc["answer"]["best_scored"]
     (added,) = best["adds"]
-    assert added.split(":")[0] in {"carrier_runout", "structural_flexibility"}
+    assert added.split(":")[0] in {"carrier_runout", "main_shaft_bending"}
     # adding the undecided cause takes the 1p out: the gap falls from 45.8 µm to the
     # 2p/4p/6p model-form part (about 9.7 µm), a validation figure
     assert best["figure"] == "validation"
@@ -391,6 +390,105 @@ def test_a_coupling_moment_the_model_carries_in_another_form_is_no_missing_effec
     lacking = gap(pairs=coupling_campaign(lambda load: (0j, 0j)))
     assert lacking.recommended == ["gear_coupling_misalignment"]
     assert lacking.probabilities["gear_coupling_misalignment"] >= 0.9
+
+
+def test_a_coupling_line_interfering_with_the_models_own_2p_is_a_missing_coupling():
+    """forcegen's missing coupling (2026-12-20): the model has a structural 2p fixed in
+    phase; the rig adds a coupling 2p whose phase turns with the non-torque load. Where
+    the two cancel, the model's 2p is larger than the rig's, and one such point used to
+    mark the line "in excess" for the whole campaign, which no missing effect may touch.
+    Larger at some points only is interference; the coupling is found."""
+    c = 1e-10  # m per N·m
+    lines = dict(BASE_LINES)
+    out = []
+    for k, (rpm, load) in enumerate(POINTS):
+        mom = (1.2e5 * np.exp(1j * (0.7 + math.pi + 0.006 * load)), 0j)
+        f, b = lines[2.0]
+        rig = {**lines, 2.0: (f + c * mom[0], b)}
+        m = lines_run(
+            rig, rpm=rpm, seconds=40.0, seed=k, load_kN=load, name=f"m{k}.h5", moments={2.0: mom}
+        )
+        s = lines_run(
+            lines,
+            rpm=rpm,
+            seconds=40.0,
+            sigma=0.0,
+            load_kN=load,
+            name=f"s{k}.h5",
+            moments={2.0: (0j, 0j)},
+        )
+        out.append((m, s))
+    # the model's 2p is over 1.5 times the rig's at the points where the two cancel
+    ratios = [
+        abs(lines[2.0][0])
+        / abs(lines[2.0][0] + c * (1.2e5 * np.exp(1j * (0.7 + math.pi + 0.006 * load))))
+        for _, load in POINTS
+    ]
+    assert max(ratios) > 1.5 > min(ratios)
+    result = gap(pairs=out)
+    assert result.recommended == ["gear_coupling_misalignment"]
+    assert result.probabilities["gear_coupling_misalignment"] >= 0.9
+
+
+def rotor_moment_campaign(sim_has_moment: bool, shaft_follows: bool = False):
+    """The rig's sun follows its 1p rotor moment (M = 150 kN·m − 0.6 m × F, housing-fixed,
+    backward) through a compliance of 0.04 µm per kN·m, on top of a 60 µm carrier runout
+    that both sides have. ``sim_has_moment``: the model's gauges carry the rotor moment
+    (its loads are the rig's) or lack it; ``shaft_follows``: the model's sun follows it too."""
+    comp = 4e-11 * np.exp(0.5j)  # m per N·m
+    out = []
+    for k, (rpm, load) in enumerate(POINTS):
+        mom = (0j, (150e3 - 600 * load) * np.exp(0.3j))
+        f, b = BASE_LINES[1.0]
+        rig = {**BASE_LINES, 1.0: (f, b + comp * mom[1])}
+        sim = rig if shaft_follows else BASE_LINES
+        m = lines_run(
+            rig, rpm=rpm, seconds=40.0, seed=k, load_kN=load, name=f"m{k}.h5", moments={1.0: mom}
+        )
+        s = lines_run(
+            sim,
+            rpm=rpm,
+            seconds=40.0,
+            sigma=0.0,
+            load_kN=load,
+            name=f"s{k}.h5",
+            moments={1.0: mom if sim_has_moment else (0j, 0j)},
+        )
+        out.append((m, s))
+    return out
+
+
+def test_a_rotor_moment_the_models_loads_lack_is_missing_bending_on_a_larger_line():
+    """The dynamic rig against a model without main-shaft bending (2026-12-20): the
+    moment's 1p (up to 11 µm) rides on a 60 µm runout the model has. A correction under
+    half the model's line used to count as a resize of it; the gauges show the model's
+    loads lack the moment, so it is a missing effect whatever the line's size."""
+    result = gap(pairs=rotor_moment_campaign(sim_has_moment=False))
+    assert result.recommended == ["main_shaft_bending"]
+    (c,) = [
+        c
+        for c in result.to_dict()["causes"]
+        if c["recommended"] and c["effect"] == "main_shaft_bending"
+    ]
+    assert c["kind"] == "missing_effect" and "missing 1p moment" in c["variant"]
+
+
+def test_a_rotor_moment_the_model_carries_but_its_sun_ignores_is_missing_bending():
+    """chaingen's and forcegen's missing main-shaft bending: the model's loads carry the
+    rig's rotor moment, its sun does not follow it. The catalogue names that response
+    main_shaft_bending ("the rotor moment turned into sun motion"), sized as the
+    compliance the rig has; with it the model matches the rig."""
+    result = gap(pairs=rotor_moment_campaign(sim_has_moment=True))
+    assert result.recommended == ["main_shaft_bending"]
+    doc = result.to_dict()
+    (c,) = [c for c in doc["causes"] if c["recommended"] and c["effect"] == "main_shaft_bending"]
+    assert "model's 1p moment" in c["variant"]
+    p = c["parameters"]
+    assert p["compliance_m_per_Nm"]["value"] == pytest.approx(4e-11, rel=0.05)
+    assert p["compliance_m_per_Nm_phase_rad"]["value"] == pytest.approx(0.5, abs=0.05)
+    # a model whose sun follows the moment as the rig's does has nothing missing
+    same = gap(pairs=rotor_moment_campaign(sim_has_moment=True, shaft_follows=True))
+    assert same.recommended == []
 
 
 def test_a_whirl_the_models_line_lacks_is_its_form_not_a_missing_effect():

@@ -86,6 +86,12 @@ class Cause:
     # the model's own loads hold what the cause adds (a moment the model has, at half
     # the measured size or more): its correction resizes the model, it adds no effect
     resizes_model: bool = False
+    # its lines are a moment the gauges show the model's loads lack: the gauges, not
+    # the size of the model's line, decide whether it adds an effect or resizes one
+    loads_decide: bool = False
+    # causes of one group are alternative forms of one response (two effects' names
+    # for the sun following the rotor moment at 1p): they never share a model
+    group: str = ""
 
     @property
     def key(self) -> str:

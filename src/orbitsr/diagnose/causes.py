@@ -46,6 +46,11 @@ from orbitsr.diagnose.nuisance import angle_offset, gain_cause, spurious
 
 __all__ = ["KINDS", "Cause", "Column", "Context", "candidate_causes"]
 
+# the sun following the rotor moment at 1p, in proportion to the non-torque load or to
+# the model's own 1p moment: alternative forms of one response (M = M_w + L·F), which
+# together are near-collinear on one line
+ROTOR_MOMENT_1P = "rotor_moment_1p"
+
 
 def _phasor_cause(
     effect: str,
@@ -223,6 +228,7 @@ def _per_load(pairs: list[Pair], ctx: Context, intercept: bool, whirl: int = BWD
         [pairs[0].keys[k]],
         "non_torque_load",
         build,
+        group=ROTOR_MOMENT_1P,
     )
 
 
@@ -233,13 +239,16 @@ def _moment_cause(
     orders: Callable[[float], bool],
     variant: str,
     qualify: bool = True,
+    clearance: bool = False,
 ) -> Callable[[list[Pair], Context], Cause | None]:
     """A compliance c (complex) on main-shaft moment phasors.
 
     ``which``: ``simulated`` (a rigid model ignores its own moments: the
     moments it has), ``difference`` (a moment the model's loads lack:
     measured − simulated moments), applied on lines of the selected orders
-    where the measurement holds the line.
+    where the measurement holds the line. ``clearance`` adds a displacement of
+    fixed (complex) size along each line's moment direction, M / |M| over both
+    whirls: a bearing clearance that the moment closes before the shaft bends.
     """
 
     def moments(pair: Pair) -> np.ndarray | None:
@@ -277,7 +286,12 @@ def _moment_cause(
         def build(pair: Pair, u: np.ndarray, c: Context) -> list[Column]:
             mom = moments(pair)
             assert mom is not None  # checked in make()
-            return complex_columns(np.where(keep, mom, 0.0))
+            cols = complex_columns(np.where(keep, mom, 0.0))
+            if clearance:
+                size = np.sqrt(np.sum(np.abs(mom) ** 2, axis=1, keepdims=True))
+                unit = np.divide(mom, size, out=np.zeros_like(mom), where=size > 0)
+                cols += complex_columns(np.where(keep, unit, 0.0))
+            return cols
 
         comps = sorted({pairs[0].keys[k] for k in np.flatnonzero(keep.any(axis=1))})
         resizes = False
@@ -292,17 +306,22 @@ def _moment_cause(
                     if mom is not None:  # both are (make() returned early otherwise)
                         power[k] += float(np.sum(np.abs(mom[lines]) ** 2))
             resizes = bool(power[1] >= SMALL_SHARE * power[0])
+        names = ["compliance_m_per_Nm_re", "compliance_m_per_Nm_im"]
+        if clearance:
+            names += ["clearance_m_re", "clearance_m_im"]
         return Cause(
             effect,
             "missing_effect",
             variant,
             description,
-            2,
-            ["compliance_m_per_Nm_re", "compliance_m_per_Nm_im"],
+            len(names),
+            names,
             comps,
             "loads",
             build,
             resizes_model=resizes,
+            loads_decide=which == "difference",
+            group=ROTOR_MOMENT_1P if which == "simulated" and not qualify else "",
         )
 
     return make
@@ -378,13 +397,27 @@ _MISSING_EFFECTS: list[Callable[[list[Pair], Context], Cause | None]] = [
         lambda q: q > 0,
         "compliance on the model's moments",
     ),
+    # the rotor moment that the model's loads carry but its sun does not follow: the
+    # catalogue's "rotor moment turned into sun motion"; a model that ignores all its
+    # moments lacks structural flexibility (above)
     _moment_cause(
-        "structural_flexibility",
-        "main-shaft and carrier deflection under the rotor moment: a compliance on the 1p moment",
+        "main_shaft_bending",
+        "the rotor moment (weight and non-torque load) the model carries, not turned into"
+        " sun motion: a compliance on its 1p moment",
         "simulated",
         lambda q: abs(q - 1) < 1e-9,
         "compliance on the model's 1p moment",
         qualify=False,
+    ),
+    _moment_cause(
+        "main_shaft_bending",
+        "the model's 1p rotor moment not turned into sun motion, through a main-bearing"
+        " clearance: a fixed displacement along the moment plus a compliance",
+        "simulated",
+        lambda q: abs(q - 1) < 1e-9,
+        "clearance and compliance on the model's 1p moment",
+        qualify=False,
+        clearance=True,
     ),
     _moment_cause(
         "main_shaft_bending",

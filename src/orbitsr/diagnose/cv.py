@@ -40,10 +40,10 @@ Model = tuple[Cause, ...]
 
 
 def conflicts(a: Cause, b: Cause) -> bool:
-    """Two variants of one effect, or two angle offsets, never share a model."""
+    """Two variants of one effect or group, or two angle offsets, never share a model."""
     if a.kind == "angle_offset" and b.kind == "angle_offset":
         return True
-    return a.effect == b.effect
+    return a.effect == b.effect or bool(a.group and a.group == b.group)
 
 
 def model_key(model: Model) -> frozenset[str]:

@@ -129,7 +129,8 @@ def _context(pairs: list[Pair]) -> Context:
     first = pairs[0]
     mp = np.zeros(first.difference.shape, bool)
     sp = np.zeros_like(mp)
-    excess = np.zeros_like(mp)
+    lacking = np.zeros_like(mp)  # the model holds a line the measurement lacks
+    larger = np.ones_like(mp)  # ... or holds it larger at every point it holds it
     for p in pairs:
         m, s = p.measured, p.simulated
         # one detection limit for both runs: a noise-free model's 0.1 µm line the
@@ -139,7 +140,11 @@ def _context(pairs: list[Pair]) -> Context:
         sp |= ps
         se = np.sqrt(p.difference_var)
         big = np.abs(s.phasor) > EXCESS_RATIO * np.abs(m.phasor)
-        excess |= ps & (~pm | (big & (np.abs(p.difference) > 5 * se)))
+        lacking |= ps & ~pm
+        # larger at some points only is an added line interfering with the model's
+        # (a coupling whose phase turns with the load), not a line in excess
+        larger &= ~ps | (big & (np.abs(p.difference) > 5 * se))
+    excess = lacking | (larger & sp)
     keys = sorted(set.intersection(*[set(p.measured.load) & set(p.simulated.load) for p in pairs]))
     torques = [p.measured.op.torque_kNm for p in pairs if p.measured.op.torque_kNm]
     return Context(

@@ -180,10 +180,13 @@ class _Search:
         lacks, or one that does not follow the model's line from point to point,
         is a missing effect; one under half the amplitude of the model's line
         (either whirl) is not. Nor is one whose loads the model carries already
-        (``Cause.resizes_model``).
+        (``Cause.resizes_model``); one whose loads the gauges show the model lacks
+        is a missing effect whatever the size of the line (``Cause.loads_decide``).
         """
-        if cause.resizes_model:
-            return True
+        if cause.resizes_model or cause.loads_decide:
+            # a moment the model's loads lack is an addition even on a line the model
+            # carries larger from other sources; one they carry is a resize
+            return cause.resizes_model
         cs, ss, lines = [], [], 0.0
         for i in self.design.fit_points:
             c, own = self.ev.contribution(fit, cause, i, with_load=True)
@@ -197,9 +200,11 @@ class _Search:
             lines += float(np.sum(np.abs(own[k2:][cells[k2:]]) ** 2))
         cv, sv = np.concatenate(cs), np.concatenate(ss)
         cc, s2 = float(np.vdot(cv, cv).real), float(np.vdot(sv, sv).real)
-        if cc and cc < SMALL_SHARE * lines:
+        if cc and cc < SMALL_SHARE * lines and cause.scaling != "loads":
             # a correction of under half the model's own line, in either whirl (the
-            # split between the whirls is the effect's form): a resize
+            # split between the whirls is the effect's form): a resize. Not for one
+            # that follows the runs' moments: whether the model's line follows them
+            # too (the gain test below) tells a mis-sized response from a missing one
             return True
         if cc == 0 or s2 < 0.01 * cc:
             return False
