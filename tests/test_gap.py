@@ -180,6 +180,20 @@ def test_missing_planet_runout_is_recommended_with_its_phasors_and_a_test_gap():
     assert line["explained_by_causes_m"] > 0.9 * line["before_m"]
 
 
+def test_of_two_missing_effects_the_answer_leads_with_the_larger():
+    """Both near p 1, so the probabilities do not order them: a 5 µm planet runout leads
+    a 1.5 µm spline line (the one that costs the most evidence to leave out), and the
+    first missing effect is the answer's first (the dynamic rig's main-shaft bending
+    used to lose to a tied gravity by the effects' order in the catalogue)."""
+    rig = {**BASE_LINES, SUN_2P: (1.5e-6 * np.exp(-2.2j), 0j)}
+    lacking = {q: v for q, v in BASE_LINES.items() if q not in (R_P, SUN_2P)}
+    result = gap(pairs=campaign(constant(rig), constant(lacking)))
+    assert sorted(result.recommended) == ["planet_runout", "sun_spline_coupling"]
+    assert result.recommended[0] == "planet_runout" == result.first_missing_effect
+    ev = {c["effect"]: c["evidence"] for c in result.to_dict()["causes"] if c["recommended"]}
+    assert ev["planet_runout"] > ev["sun_spline_coupling"] > 0
+
+
 def mirrored(lines: dict[float, tuple[complex, complex]]) -> dict:
     """The same lines with the carrier turning the other way (Y to Z): y → −y.
 
@@ -485,6 +499,9 @@ def test_a_rotor_moment_the_model_carries_but_its_sun_ignores_is_missing_bending
     assert "model's 1p moment" in c["variant"]
     p = c["parameters"]
     assert p["compliance_m_per_Nm"]["value"] == pytest.approx(4e-11, rel=0.05)
+    # its SE is 1e-4 of it: shown by its size, not as "± 0.0000"
+    assert "± 0.0000 " not in p["compliance_m_per_Nm"]["display"]
+    assert p["compliance_m_per_Nm"]["display"].startswith("0.0400 ± ")
     assert p["compliance_m_per_Nm_phase_rad"]["value"] == pytest.approx(0.5, abs=0.05)
     # a model whose sun follows the moment as the rig's does has nothing missing
     same = gap(pairs=rotor_moment_campaign(sim_has_moment=True, shaft_follows=True))

@@ -112,11 +112,15 @@ class GapResult:
 
     @property
     def first_missing_effect(self) -> str | None:
-        """The most probable missing effect, recommended or not.
+        """The missing effect the answer leads with, recommended or not.
 
-        None if there is none at ``SHOWN_P`` or above: an effect the answer does
-        not list is no finding, however it ranks among the improbable.
+        Of several recommended, the one with the most evidence (the answer's
+        order); else the most probable. None if there is none at ``SHOWN_P`` or
+        above: an effect the answer does not list is no finding, however it
+        ranks among the improbable.
         """
+        if self.recommended:
+            return self.recommended[0]
         probs = {k: v for k, v in self.probabilities.items() if k != "none"}
         top = max(probs, key=lambda k: probs[k]) if probs else None
         return top if top is not None and probs[top] >= SHOWN_P else None
@@ -291,6 +295,11 @@ def _inner(design: Design, group: tuple[int, ...]) -> Design | None:
 # -- the answer ----------------------------------------------------------------
 
 
+def _evidence_first(cause: dict[str, Any]) -> float:
+    e = cause["evidence"]
+    return -e if math.isfinite(e) else math.inf
+
+
 def _answer(
     causes: list[dict[str, Any]],
     sel: Selection,
@@ -308,7 +317,9 @@ def _answer(
             "probability": c["probability"],
             "size": {k: v["display"] for k, v in c["parameters"].items()},
         }
-        for c in recommended
+        # the cause that costs the most evidence to leave out leads: probabilities
+        # of several recommended effects are all near 1 and do not order them
+        for c in sorted(recommended, key=_evidence_first)
         if c["kind"] == "missing_effect"
     ]
     nuisances = [

@@ -71,6 +71,9 @@ def display(value: float, se: float | None, unit: str, offset: float = 0.0) -> s
         return f"{v:.3g} ± undetermined {eng}"
     s = se * f
     digits = max(0, min(4, 1 - math.floor(math.log10(abs(s)))) if s > 0 else 2)
+    if s > 0 and round(s, digits) == 0:
+        # an SE below the fourth decimal would print as ± 0.0000: give its size
+        return f"{v:.{digits}f} ± {s:.1g} {eng}"
     return f"{v:.{digits}f} ± {s:.{digits}f} {eng}"
 
 
