@@ -444,6 +444,46 @@ def test_a_coupling_line_interfering_with_the_models_own_2p_is_a_missing_couplin
     assert result.probabilities["gear_coupling_misalignment"] >= 0.9
 
 
+def ovalised_campaign(with_gauges: bool) -> list[tuple[Run, Run]]:
+    """Both sides carry the same coupling 2p moment (and its 2p orbit); the rig adds a
+    3 µm forward 2p of its own, fixed in phase (forcegen's carrier ovalisation)."""
+    c = 1e-10 * np.exp(0.3j)
+    mom = (8e4 * np.exp(0.2j), 0j)
+    f, b = BASE_LINES[2.0]
+    sim = {**BASE_LINES, 2.0: (f + c * mom[0], b)}
+    rig = {**sim, 2.0: (sim[2.0][0] + 3e-6 * np.exp(-1.0j), b)}
+    out = []
+    for k, (rpm, load) in enumerate(POINTS):
+        gauges = {"moments": {2.0: mom}} if with_gauges else {}
+        m = lines_run(rig, rpm=rpm, seconds=40.0, seed=k, load_kN=load, name=f"m{k}.h5", **gauges)
+        s = lines_run(
+            sim, rpm=rpm, seconds=40.0, sigma=0.0, load_kN=load, name=f"s{k}.h5", **gauges
+        )
+        out.append((m, s))
+    return out
+
+
+def test_a_2p_on_a_coupling_moment_the_model_carries_is_no_missing_coupling():
+    """forcegen's structural flexibility (2026-12-20): a 2p the rig has beside its coupling,
+    whose moment the model's loads carry as the gauges measure it, was recommended as a
+    missing coupling (a free shaft-fixed 2p). The gauges show the model has the coupling:
+    no free coupling 2p is weighed, and the 2p (fixed in phase on a constant line: a
+    complex gain) is the model's coupling resized. Without gauges the free 2p is weighed,
+    as before."""
+
+    def coupling_variants(doc: dict) -> set[str]:
+        return {c["variant"] for c in doc["causes"] if c["effect"] == "gear_coupling_misalignment"}
+
+    doc = gap(pairs=ovalised_campaign(with_gauges=True)).to_dict()
+    assert "gear_coupling_misalignment" not in recommended_missing(doc)
+    assert not any("shaft-fixed" in v for v in coupling_variants(doc))
+    (resize,) = [c for c in doc["causes"] if c["recommended"]]
+    assert (resize["effect"], resize["kind"]) == ("gear_coupling_misalignment", "parameter_error")
+    assert doc["answer"]["after_m"] < 0.3 * doc["answer"]["before_m"]
+    blind = gap(pairs=ovalised_campaign(with_gauges=False)).to_dict()
+    assert any("shaft-fixed" in v for v in coupling_variants(blind))
+
+
 def rotor_moment_campaign(sim_has_moment: bool, shaft_follows: bool = False):
     """The rig's sun follows its 1p rotor moment (M = 150 kN·m − 0.6 m × F, housing-fixed,
     backward) through a compliance of 0.04 µm per kN·m, on top of a 60 µm carrier runout

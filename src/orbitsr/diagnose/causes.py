@@ -59,15 +59,19 @@ def _phasor_cause(
     whirls: tuple[int, ...],
     variant: str,
     scaling: str = "constant",
+    unless: Callable[[list[Pair]], bool] | None = None,
 ) -> Callable[[list[Pair], Context], Cause | None]:
     """A missing effect fixed to the shaft: a free phasor per line and whirl it covers.
 
     Only lines the measurement holds (present in a training pair) and the
     model does not hold in excess get a phasor: an added effect adds physics,
-    it never cancels a line the model has and the measurement lacks.
+    it never cancels a line the model has and the measurement lacks. None
+    where ``unless(pairs)``: the data show the model has the effect.
     """
 
     def make(pairs: list[Pair], ctx: Context) -> Cause | None:
+        if unless is not None and unless(pairs):
+            return None
         lines = mask(pairs[0], pick)
         cells = [
             (k, d)
@@ -331,6 +335,34 @@ def _shaft_even(q: float) -> bool:
     return abs(q - round(q)) < 1e-9 and round(q) >= 2 and round(q) % 2 == 0
 
 
+def _loads_carry_even_moment(pairs: list[Pair]) -> bool:
+    """Whether the gauges hold an even-order moment (2p, 4p, 6p; 5 SE) and the model's
+    loads carry it at half its amplitude or more, at every training pair.
+
+    The coupling's reaction is a moment on the main shaft, which its gauges see: a
+    model that carries the measured even-order moment has the coupling, and a
+    free 2p phasor on top is no missing coupling (forcegen's carrier ovalisation,
+    a 2p fixed in phase, was recommended as one). Gauges that hold no even-order
+    moment say nothing: the phasor forms stay.
+    """
+    train = [p for p in pairs if p.role != "heldout"]
+    if not train:
+        return False
+    even = np.array([_shaft_even(t.order) for t in pairs[0].terms])
+    for p in train:
+        m, s, var = p.measured.moment, p.simulated.moment, p.measured.moment_var
+        if m is None or s is None or var is None or not even.any():
+            return False
+        mm, ss = m[even], s[even]
+        seen = np.abs(mm) > 5 * np.sqrt(var[even])
+        if not seen.any():
+            return False
+        # amplitude over both whirls: the split between them is the coupling's form
+        if float(np.sum(np.abs(ss) ** 2)) < SMALL_SHARE * float(np.sum(np.abs(mm[seen]) ** 2)):
+            return False
+    return True
+
+
 def _load_offset(effect: str, prefix: str, description: str) -> Callable[..., Cause | None]:
     """Constant offsets of load-share quantities (a planet's Kγ shifts its rows' Kγ too)."""
 
@@ -439,6 +471,7 @@ _MISSING_EFFECTS: list[Callable[[list[Pair], Context], Cause | None]] = [
         is_line("carrier", (2,)),
         (FWD,),
         "shaft-fixed forward 2p",
+        unless=_loads_carry_even_moment,
     ),
     _phasor_cause(
         "gear_coupling_misalignment",
@@ -446,6 +479,7 @@ _MISSING_EFFECTS: list[Callable[[list[Pair], Context], Cause | None]] = [
         is_line("carrier", (2, 4, 6)),
         (FWD, BWD),
         "shaft-fixed 2p, 4p, 6p",
+        unless=_loads_carry_even_moment,
     ),
     _phasor_cause(
         "gear_coupling_misalignment",
@@ -454,6 +488,7 @@ _MISSING_EFFECTS: list[Callable[[list[Pair], Context], Cause | None]] = [
         (FWD,),
         "forward 2p in proportion to torque",
         scaling="torque",
+        unless=_loads_carry_even_moment,
     ),
     _phasor_cause(
         "sun_spline_coupling",
