@@ -406,6 +406,18 @@ def test_a_coupling_moment_the_model_carries_in_another_form_is_no_missing_effec
     assert lacking.probabilities["gear_coupling_misalignment"] >= 0.9
 
 
+def point_pair(k: int, rpm: float, load: float, rig: dict, sim: dict, rig_moments, sim_moments):
+    """Point ``k`` of a campaign: the rig's lines with noise, the model's without, each
+    with its own gauges' moment lines (None: no /loads)."""
+    m = lines_run(
+        rig, rpm=rpm, seconds=40.0, seed=k, load_kN=load, name=f"m{k}.h5", moments=rig_moments
+    )
+    s = lines_run(
+        sim, rpm=rpm, seconds=40.0, sigma=0.0, load_kN=load, name=f"s{k}.h5", moments=sim_moments
+    )
+    return m, s
+
+
 def test_a_coupling_line_interfering_with_the_models_own_2p_is_a_missing_coupling():
     """forcegen's missing coupling (2026-12-20): the model has a structural 2p fixed in
     phase; the rig adds a coupling 2p whose phase turns with the non-torque load. Where
@@ -419,19 +431,7 @@ def test_a_coupling_line_interfering_with_the_models_own_2p_is_a_missing_couplin
         mom = (1.2e5 * np.exp(1j * (0.7 + math.pi + 0.006 * load)), 0j)
         f, b = lines[2.0]
         rig = {**lines, 2.0: (f + c * mom[0], b)}
-        m = lines_run(
-            rig, rpm=rpm, seconds=40.0, seed=k, load_kN=load, name=f"m{k}.h5", moments={2.0: mom}
-        )
-        s = lines_run(
-            lines,
-            rpm=rpm,
-            seconds=40.0,
-            sigma=0.0,
-            load_kN=load,
-            name=f"s{k}.h5",
-            moments={2.0: (0j, 0j)},
-        )
-        out.append((m, s))
+        out.append(point_pair(k, rpm, load, rig, lines, {2.0: mom}, {2.0: (0j, 0j)}))
     # the model's 2p is over 1.5 times the rig's at the points where the two cancel
     ratios = [
         abs(lines[2.0][0])
@@ -454,12 +454,8 @@ def ovalised_campaign(with_gauges: bool) -> list[tuple[Run, Run]]:
     rig = {**sim, 2.0: (sim[2.0][0] + 3e-6 * np.exp(-1.0j), b)}
     out = []
     for k, (rpm, load) in enumerate(POINTS):
-        gauges = {"moments": {2.0: mom}} if with_gauges else {}
-        m = lines_run(rig, rpm=rpm, seconds=40.0, seed=k, load_kN=load, name=f"m{k}.h5", **gauges)
-        s = lines_run(
-            sim, rpm=rpm, seconds=40.0, sigma=0.0, load_kN=load, name=f"s{k}.h5", **gauges
-        )
-        out.append((m, s))
+        gauges = {2.0: mom} if with_gauges else None
+        out.append(point_pair(k, rpm, load, rig, sim, gauges, gauges))
     return out
 
 
@@ -496,19 +492,8 @@ def rotor_moment_campaign(sim_has_moment: bool, shaft_follows: bool = False):
         f, b = BASE_LINES[1.0]
         rig = {**BASE_LINES, 1.0: (f, b + comp * mom[1])}
         sim = rig if shaft_follows else BASE_LINES
-        m = lines_run(
-            rig, rpm=rpm, seconds=40.0, seed=k, load_kN=load, name=f"m{k}.h5", moments={1.0: mom}
-        )
-        s = lines_run(
-            sim,
-            rpm=rpm,
-            seconds=40.0,
-            sigma=0.0,
-            load_kN=load,
-            name=f"s{k}.h5",
-            moments={1.0: mom if sim_has_moment else (0j, 0j)},
-        )
-        out.append((m, s))
+        sim_mom = {1.0: mom if sim_has_moment else (0j, 0j)}
+        out.append(point_pair(k, rpm, load, rig, sim, {1.0: mom}, sim_mom))
     return out
 
 
