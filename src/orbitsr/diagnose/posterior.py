@@ -179,7 +179,8 @@ class _Search:
         the model has the effect, mis-sized or mis-phased. A correction on a line the model
         lacks, or one that does not follow the model's line from point to point,
         is a missing effect; one under half the amplitude of the model's line
-        (either whirl) is not. Nor is one whose loads the model carries already
+        (either whirl) is not, unless it follows the runs' moments (then the gain
+        test alone decides). Nor is one whose loads the model carries already
         (``Cause.resizes_model``); one whose loads the gauges show the model lacks
         is a missing effect whatever the size of the line (``Cause.loads_decide``).
         """
