@@ -346,12 +346,12 @@ def _loads_carry_even_moment(pairs: list[Pair]) -> bool:
     moment say nothing: the phasor forms stay.
     """
     train = [p for p in pairs if p.role != "heldout"]
-    if not train:
-        return False
     even = np.array([_shaft_even(t.order) for t in pairs[0].terms])
+    if not train or not even.any():
+        return False
     for p in train:
         m, s, var = p.measured.moment, p.simulated.moment, p.measured.moment_var
-        if m is None or s is None or var is None or not even.any():
+        if m is None or s is None or var is None:
             return False
         mm, ss = m[even], s[even]
         seen = np.abs(mm) > 5 * np.sqrt(var[even])
@@ -432,24 +432,20 @@ _MISSING_EFFECTS: list[Callable[[list[Pair], Context], Cause | None]] = [
     # the rotor moment that the model's loads carry but its sun does not follow: the
     # catalogue's "rotor moment turned into sun motion"; a model that ignores all its
     # moments lacks structural flexibility (above)
-    _moment_cause(
-        "main_shaft_bending",
-        "the rotor moment (weight and non-torque load) the model carries, not turned into"
-        " sun motion: a compliance on its 1p moment",
-        "simulated",
-        lambda q: abs(q - 1) < 1e-9,
-        "compliance on the model's 1p moment",
-        qualify=False,
-    ),
-    _moment_cause(
-        "main_shaft_bending",
-        "the model's 1p rotor moment not turned into sun motion, through a main-bearing"
-        " clearance: a fixed displacement along the moment plus a compliance",
-        "simulated",
-        lambda q: abs(q - 1) < 1e-9,
-        "clearance and compliance on the model's 1p moment",
-        qualify=False,
-        clearance=True,
+    *(
+        _moment_cause(
+            "main_shaft_bending",
+            "the rotor moment (weight and non-torque load) the model carries, not turned"
+            " into sun motion: "
+            + ("a fixed displacement along it (main-bearing clearance) and " if gap else "")
+            + "a compliance on its 1p moment",
+            "simulated",
+            lambda q: abs(q - 1) < 1e-9,
+            ("clearance and " if gap else "") + "compliance on the model's 1p moment",
+            qualify=False,
+            clearance=gap,
+        )
+        for gap in (False, True)
     ),
     _moment_cause(
         "main_shaft_bending",
