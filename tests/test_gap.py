@@ -480,18 +480,20 @@ def test_a_2p_on_a_coupling_moment_the_model_carries_is_no_missing_coupling():
     assert any("shaft-fixed" in v for v in coupling_variants(blind))
 
 
-def rotor_moment_campaign(sim_has_moment: bool, shaft_follows: bool = False):
+def rotor_moment_campaign(sim_has_moment: bool, shaft_follows: bool = False, runout=1.0):
     """The rig's sun follows its 1p rotor moment (M = 150 kN·m − 0.6 m × F, housing-fixed,
     backward) through a compliance of 0.04 µm per kN·m, on top of a 60 µm carrier runout
-    that both sides have. ``sim_has_moment``: the model's gauges carry the rotor moment
-    (its loads are the rig's) or lack it; ``shaft_follows``: the model's sun follows it too."""
+    (× ``runout``) that both sides have. ``sim_has_moment``: the model's gauges carry the
+    rotor moment (its loads are the rig's) or lack it; ``shaft_follows``: the model's sun
+    follows it too."""
     comp = 4e-11 * np.exp(0.5j)  # m per N·m
     out = []
     for k, (rpm, load) in enumerate(POINTS):
         mom = (0j, (150e3 - 600 * load) * np.exp(0.3j))
-        f, b = BASE_LINES[1.0]
+        f, b = (runout * x for x in BASE_LINES[1.0])
+        base = {**BASE_LINES, 1.0: (f, b)}
         rig = {**BASE_LINES, 1.0: (f, b + comp * mom[1])}
-        sim = rig if shaft_follows else BASE_LINES
+        sim = rig if shaft_follows else base
         sim_mom = {1.0: mom if sim_has_moment else (0j, 0j)}
         out.append(point_pair(k, rpm, load, rig, sim, {1.0: mom}, sim_mom))
     return out
@@ -516,8 +518,10 @@ def test_a_rotor_moment_the_model_carries_but_its_sun_ignores_is_missing_bending
     """chaingen's and forcegen's missing main-shaft bending: the model's loads carry the
     rig's rotor moment, its sun does not follow it. The catalogue names that response
     main_shaft_bending ("the rotor moment turned into sun motion"), sized as the
-    compliance the rig has; with it the model matches the rig."""
-    result = gap(pairs=rotor_moment_campaign(sim_has_moment=True))
+    compliance the rig has; with it the model matches the rig. The model's own 1p is a
+    6 µm runout here: against a line twice the correction or more, a correction the model's
+    loads carry counts as a resize of it (docs/gap.md, known limits)."""
+    result = gap(pairs=rotor_moment_campaign(sim_has_moment=True, runout=0.1))
     assert result.recommended == ["main_shaft_bending"]
     doc = result.to_dict()
     (c,) = [c for c in doc["causes"] if c["recommended"] and c["effect"] == "main_shaft_bending"]
@@ -529,7 +533,7 @@ def test_a_rotor_moment_the_model_carries_but_its_sun_ignores_is_missing_bending
     assert p["compliance_m_per_Nm"]["display"].startswith("0.0400 ± ")
     assert p["compliance_m_per_Nm_phase_rad"]["value"] == pytest.approx(0.5, abs=0.05)
     # a model whose sun follows the moment as the rig's does has nothing missing
-    same = gap(pairs=rotor_moment_campaign(sim_has_moment=True, shaft_follows=True))
+    same = gap(pairs=rotor_moment_campaign(True, shaft_follows=True, runout=0.1))
     assert same.recommended == []
 
 

@@ -179,8 +179,7 @@ class _Search:
         the model has the effect, mis-sized or mis-phased. A correction on a line the model
         lacks, or one that does not follow the model's line from point to point,
         is a missing effect; one under half the amplitude of the model's line
-        (either whirl) is not, unless it follows the runs' moments (then the gain
-        test alone decides). Nor is one whose loads the model carries already
+        (either whirl) is not. Nor is one whose loads the model carries already
         (``Cause.resizes_model``); one whose loads the gauges show the model lacks
         is a missing effect whatever the size of the line (``Cause.loads_decide``).
         """
@@ -201,11 +200,9 @@ class _Search:
             lines += float(np.sum(np.abs(own[k2:][cells[k2:]]) ** 2))
         cv, sv = np.concatenate(cs), np.concatenate(ss)
         cc, s2 = float(np.vdot(cv, cv).real), float(np.vdot(sv, sv).real)
-        if cc and cc < SMALL_SHARE * lines and cause.scaling != "loads":
+        if cc and cc < SMALL_SHARE * lines:
             # a correction of under half the model's own line, in either whirl (the
-            # split between the whirls is the effect's form): a resize. Not for one
-            # that follows the runs' moments: whether the model's line follows them
-            # too (the gain test below) tells a mis-sized response from a missing one
+            # split between the whirls is the effect's form): a resize
             return True
         if cc == 0 or s2 < 0.01 * cc:
             return False
