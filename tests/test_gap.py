@@ -768,3 +768,32 @@ def test_gap_report_leads_with_the_answer(tmp_path):
     section = html[html.index('<section id="gap">') :]
     assert section.index("planet_runout") < section.index("budget")
     assert "orbit gap" in section[: section.index("budget")]
+
+
+@pytest.mark.slow
+def test_a_cause_that_resizes_the_recommended_models_line_is_no_missing_effect(tmp_path):
+    """forcegen's 5° probe offset, seed 1 (2026-12-21): the recommended model (nothing
+    missing at p ≥ 0.9) holds a free sun-2p phasor that resizes the model's own 2p there,
+    while in its best model elsewhere it adds to it (p 0.73). The answer listed it as a
+    recommended missing effect below the threshold. A recommended cause is now described
+    as it stands in the recommended model: a resize, so nothing is missing."""
+    import sys
+
+    from orbitsr.diagnose import match_campaign
+
+    sys.path.insert(0, str(Path(__file__).parent / "independent"))
+    import forcegen
+
+    d = forcegen.make_case(tmp_path, "offset_angle_5deg", 1, 300.0, 9)
+    result = gap(pairs=match_campaign(d / "measured", d / "simulated", open_run))
+    doc = result.to_dict()
+    assert result.recommended == []
+    # every listed missing effect is at the threshold or above (there are none here)
+    assert all(m["probability"] >= 0.9 for m in doc["answer"]["missing_effects"])
+    spline = [
+        c for c in doc["causes"] if c["recommended"] and c["effect"] == "sun_spline_coupling"
+    ]
+    assert spline and all(c["kind"] == "parameter_error" for c in spline)
+    # the resize still corrects the orbit: the test gap shrinks (16.4 µm before)
+    a = doc["answer"]
+    assert a["after_m"] < 0.25 * a["before_m"]

@@ -142,15 +142,20 @@ def weigh_causes(
 ) -> list[tuple[dict[str, Any], Scored, Cause]]:
     """One row per effect and kind: its best variant's best model, described, with the
     model and the variant."""
+    rec = sel.recommended
     best: dict[tuple[str, str], tuple[Cause, Scored]] = {}
+    rank: dict[tuple[str, str], tuple[bool, bool, float]] = {}
     for c in causes:
         if not any(any(d.key == c.key for d in s.model) for s in sel.scored.values()):
             continue
-        s = sel.best_for(c)
+        # a recommended cause is described as it stands in the recommended model (its
+        # parameters, and whether it resizes the model's lines there): the user acts on
+        # that model, and its best model elsewhere may call it otherwise
+        in_rec = any(d.key == c.key for d in rec.model)
+        s = rec if in_rec else sel.best_for(c)
         k = (c.effect, c.kind)
-        if k not in best or (s.usable, s.score) > (best[k][1].usable, best[k][1].score):
-            best[k] = (c, s)
-    rec = sel.recommended
+        if k not in best or (in_rec, s.usable, s.score) > rank[k]:
+            best[k], rank[k] = (c, s), (in_rec, s.usable, s.score)
     rows: list[tuple[dict[str, Any], Scored, Cause]] = []
     for c, s in best.values():
         without = tuple(d for d in s.model if d.key != c.key)
