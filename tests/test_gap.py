@@ -480,7 +480,7 @@ def test_a_2p_on_a_coupling_moment_the_model_carries_is_no_missing_coupling():
     assert any("shaft-fixed" in v for v in coupling_variants(blind))
 
 
-def rotor_moment_campaign(sim_has_moment: bool, shaft_follows: bool = False, runout=1.0):
+def rotor_moment_campaign(sim_has_moment: bool, shaft_follows: bool = False, runout: float = 1.0):
     """The rig's sun follows its 1p rotor moment (M = 150 kN·m − 0.6 m × F, housing-fixed,
     backward) through a compliance of 0.04 µm per kN·m, on top of a 60 µm carrier runout
     (× ``runout``) that both sides have. ``sim_has_moment``: the model's gauges carry the
@@ -777,12 +777,8 @@ def test_a_cause_that_resizes_the_recommended_models_line_is_no_missing_effect(t
     while in its best model elsewhere it adds to it (p 0.73). The answer listed it as a
     recommended missing effect below the threshold. A recommended cause is now described
     as it stands in the recommended model: a resize, so nothing is missing."""
-    import sys
-
     from orbitsr.diagnose import match_campaign
-
-    sys.path.insert(0, str(Path(__file__).parent / "independent"))
-    import forcegen
+    from tests.independent import forcegen
 
     d = forcegen.make_case(tmp_path, "offset_angle_5deg", 1, 300.0, 9)
     result = gap(pairs=match_campaign(d / "measured", d / "simulated", open_run))

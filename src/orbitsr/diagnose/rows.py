@@ -141,7 +141,7 @@ def weigh_causes(
     ev: Evaluator, sel: Selection, causes: list[Cause]
 ) -> list[tuple[dict[str, Any], Scored, Cause]]:
     """One row per effect and kind: its best variant's best model, described, with the
-    model and the variant."""
+    model and the variant; for a cause of the recommended model, that model."""
     rec = sel.recommended
     best: dict[tuple[str, str], tuple[Cause, Scored]] = {}
     rank: dict[tuple[str, str], tuple[bool, bool, float]] = {}
