@@ -143,19 +143,22 @@ def weigh_causes(
     """One row per effect and kind: its best variant's best model, described, with the
     model and the variant; for a cause of the recommended model, that model."""
     rec = sel.recommended
+    in_rec = {d.key for d in rec.model}
+
+    def rank(c: Cause, s: Scored) -> tuple[bool, bool, float]:
+        return (c.key in in_rec, s.usable, s.score)
+
     best: dict[tuple[str, str], tuple[Cause, Scored]] = {}
-    rank: dict[tuple[str, str], tuple[bool, bool, float]] = {}
     for c in causes:
         if not any(any(d.key == c.key for d in s.model) for s in sel.scored.values()):
             continue
         # a recommended cause is described as it stands in the recommended model (its
         # parameters, and whether it resizes the model's lines there): the user acts on
         # that model, and its best model elsewhere may call it otherwise
-        in_rec = any(d.key == c.key for d in rec.model)
-        s = rec if in_rec else sel.best_for(c)
+        s = rec if c.key in in_rec else sel.best_for(c)
         k = (c.effect, c.kind)
-        if k not in best or (in_rec, s.usable, s.score) > rank[k]:
-            best[k], rank[k] = (c, s), (in_rec, s.usable, s.score)
+        if k not in best or rank(c, s) > rank(*best[k]):
+            best[k] = (c, s)
     rows: list[tuple[dict[str, Any], Scored, Cause]] = []
     for c, s in best.values():
         without = tuple(d for d in s.model if d.key != c.key)
@@ -165,7 +168,7 @@ def weigh_causes(
         kind = "parameter_error" if resized else c.kind
         if kind == "missing_effect":
             prob = sel.effect_probability.get(c.effect, 0.0)
-        elif any(d.key == c.key for d in rec.model):
+        elif c.key in in_rec:
             prob = sel.nuisance_probability.get(c.key, _sigmoid(evidence))
         else:
             prob = _sigmoid(evidence) if math.isfinite(evidence) else 0.0
@@ -177,7 +180,7 @@ def weigh_causes(
             "description": c.description,
             "scaling": c.scaling,
             "probability": prob,
-            "recommended": any(d.key == c.key for d in rec.model),
+            "recommended": c.key in in_rec,
             "score": s.score,
             "evidence": evidence,
             "in_model": [d.effect for d in s.model if d.key != c.key],
